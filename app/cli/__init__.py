@@ -1,0 +1,46 @@
+"""The ``flexirob`` command line. Each verb group lives in its own module with a
+``register(subparsers)`` function; errors a user can cause become one line and exit 1."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from flexirob_core.errors import FlexirobError
+
+# Verb modules, in the order `flexirob --help` lists them.
+VERB_MODULES = ["scenes", "train", "predict", "teach", "evaluate", "reproduce", "serve", "study"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="flexirob", description="Teach a simulated KUKA LWR IV null-space constraints by physical interaction.")
+    sub = parser.add_subparsers(dest="verb", metavar="VERB")
+    sub.required = True
+    for name in VERB_MODULES:
+        try:
+            module = importlib.import_module(f"app.cli.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"app.cli.{name}":
+                continue  # verb not built yet
+            raise
+        module.register(sub)
+    return parser
+
+
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except FlexirobError as exc:
+        print(f"flexirob {args.verb}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"flexirob {args.verb}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
