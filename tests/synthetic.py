@@ -1,0 +1,112 @@
+"""Deterministic synthetic teaching data: two helix explorations with two distinct elbow postures.
+
+Stands in for a person's kinesthetic teaching (paper Sec. V-A: "each of the training areas is
+explored in a 3D helix-like trajectory of 150 up to 300 points"). It uses pinocchio directly on
+the LWR IV URDF so it does not depend on :mod:`flexirob_core.robot_model`.
+
+For every helix point p_k the joint configuration is found by damped-least-squares IK started
+from the previous solution, with a null-space pull toward a posture q_ref:
+
+    dq = J^T (J J^T + λ² I)^-1 e  +  (I − J^+ J) · k_ns (q_ref − q),     e = p_k − fk(q)
+
+so each area keeps "its" elbow configuration, as a tutor's taught constraint would. Everything
+is deterministic (no randomness except an optional seeded jitter of the helix).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+URDF = Path(__file__).resolve().parents[1] / "flexirob_core" / "robots" / "kuka_lwr4.urdf"
+
+#: Elbow-up posture for the left area (+y): the elbow above the shoulder–wrist line.
+Q_REF_LEFT = np.array([0.54, 0.6, 0.0, 1.6, 0.0, -0.6, 0.0])
+#: Elbow swung sideways ("elbow right") for the right area (−y): joint 3 rotated by ~1.2 rad.
+Q_REF_RIGHT = np.array([-0.1, 0.6, -1.2, 1.5, 0.5, -0.6, 0.0])
+
+CENTRE_LEFT = np.array([0.5, 0.3, 0.35])
+CENTRE_RIGHT = np.array([0.5, -0.3, 0.35])
+
+
+class _Kinematics:
+    """Minimal pinocchio wrapper: flange position and its positional Jacobian (world frame)."""
+
+    def __init__(self, urdf: Path = URDF) -> None:
+        self.model = pin.buildModelFromUrdf(str(urdf))
+        self.data = self.model.createData()
+        self.ee = self.model.getFrameId("lwr_flange")
+        self.elbow = self.model.getFrameId("lwr_link_4")
+        self.lower = self.model.lowerPositionLimit.copy()
+        self.upper = self.model.upperPositionLimit.copy()
+
+    def fk(self, q: np.ndarray, frame: int | None = None) -> np.ndarray:
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.ee if frame is None else frame].translation.copy()
+
+    def jac(self, q: np.ndarray) -> np.ndarray:
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        J = pin.getFrameJacobian(self.model, self.data, self.ee, pin.LOCAL_WORLD_ALIGNED)
+        return J[:3].copy()
+
+
+def helix(centre: np.ndarray, n: int, radius: float = 0.06, turns: float = 3.0, height: float = 0.15) -> np.ndarray:
+    """n points (m) on a vertical helix around ``centre``: radius, turns, total height."""
+    t = np.linspace(0.0, 1.0, n)
+    th = 2.0 * np.pi * turns * t
+    return np.column_stack([
+        centre[0] + radius * np.cos(th),
+        centre[1] + radius * np.sin(th),
+        centre[2] - height / 2.0 + height * t,
+    ])
+
+
+def ik_follow(kin: _Kinematics, targets: np.ndarray, q_ref: np.ndarray, iters: int = 60,
+              damping: float = 0.02, k_ns: float = 0.2, tol: float = 1e-5) -> np.ndarray:
+    """Joint solutions (n×7, rad) tracking ``targets`` (n×3, m) with a null-space pull to q_ref."""
+    q = q_ref.copy()
+    out = np.empty((len(targets), 7))
+    for k, p in enumerate(targets):
+        n_it = iters * 5 if k == 0 else iters  # the first point starts from q_ref, farther away
+        for _ in range(n_it):
+            e = p - kin.fk(q)
+            J = kin.jac(q)
+            JJt = J @ J.T + damping**2 * np.eye(3)
+            J_pinv = J.T @ np.linalg.inv(J @ J.T + 1e-9 * np.eye(3))
+            dq = J.T @ np.linalg.solve(JJt, e) + (np.eye(7) - J_pinv @ J) @ (k_ns * (q_ref - q))
+            step = np.linalg.norm(dq)
+            if step > 0.1:  # keep the linearisation valid far from the target
+                dq *= 0.1 / step
+            q = np.clip(q + dq, kin.lower, kin.upper)
+            if np.linalg.norm(e) < tol and np.linalg.norm(dq) < tol:
+                break
+        out[k] = q
+    return out
+
+
+def two_area_dataset(n_per_area: int = 180, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Two helix explorations: x (2n×3, m), q (2n×7, rad), area (2n,) int in {0 (left), 1 (right)}.
+
+    The x of each sample is the forward kinematics of its q (exact, not the IK target). ``seed``
+    adds a deterministic ±2 mm jitter to the helix targets (seed 0: none).
+    """
+    kin = _Kinematics()
+    rng = np.random.default_rng(seed)
+    xs, qs, areas = [], [], []
+    for area, (centre, q_ref) in enumerate(((CENTRE_LEFT, Q_REF_LEFT), (CENTRE_RIGHT, Q_REF_RIGHT))):
+        targets = helix(centre, n_per_area)
+        if seed:
+            targets = targets + rng.uniform(-0.002, 0.002, targets.shape)
+        q = ik_follow(kin, targets, q_ref)
+        xs.append(np.array([kin.fk(qi) for qi in q]))
+        qs.append(q)
+        areas.append(np.full(n_per_area, area, dtype=np.int64))
+    return np.vstack(xs), np.vstack(qs), np.concatenate(areas)
+
+
+def elbow_positions(q: np.ndarray) -> np.ndarray:
+    """Elbow (lwr_link_4 origin) positions (n×3, m) for joint configurations q (n×7)."""
+    kin = _Kinematics()
+    return np.array([kin.fk(qi, kin.elbow) for qi in q])
