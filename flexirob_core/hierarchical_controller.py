@@ -1,0 +1,99 @@
+"""The hierarchical controller of the execution phase (SPEC §6, after Grupen & Huber).
+
+Primary task: the end-effector position x_des. Secondary task: the joint-space target q_des
+(the network's output) in the null space of the task Jacobian::
+
+    q̇_cmd = J⁺ (ẋ_des + K_x (x_des − x)) + (I − J⁺ J) K_q (q_des − q)
+
+J⁺ is the damped least-squares inverse Jᵀ (J Jᵀ + λ² I)⁻¹, with λ raised smoothly as the
+smallest singular value of J falls below ``sigma_min`` (so the arm slows near singularities
+instead of flinging). Joint limits: the commanded velocity is scaled to ``dq_max`` and the
+integrated command is clipped to the limits minus a margin. Units: m, rad, s; K_x and K_q in
+1/s. The controller runs at the outer cycle (12 ms in the paper) and hands q_cmd to the
+plant's joint position mode.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import UnreachableTarget
+from .robot_model import RobotModel
+
+
+@dataclass(frozen=True)
+class HierarchicalGains:
+    """Gains and limits of :class:`HierarchicalController` (see the module docstring)."""
+
+    k_x: float = 20.0  # 1/s, task-space position feedback
+    k_q: float = 4.0  # 1/s, null-space pull toward q_des
+    sigma_min: float = 0.05  # m/rad: below this singular value damping sets in
+    lambda_max: float = 0.08  # maximum damping λ
+    dq_max: float = 1.5  # rad/s, per-joint velocity bound
+    limit_margin: float = 0.05  # rad kept from each joint limit
+    cycle_s: float = 0.012  # outer control cycle (paper: 12 ms)
+
+
+def damped_pinv(J: np.ndarray, sigma_min: float, lambda_max: float) -> np.ndarray:
+    """Damped least-squares inverse of J (m×n), damping only near singularities.
+
+    λ² = (1 − (σ_min(J)/σ₀)²) λ_max² if σ_min(J) < σ₀, else 0 (Maciejewski & Klein's scheme).
+    """
+    s = np.linalg.svd(J, compute_uv=False)
+    smallest = s[-1]
+    lam2 = 0.0 if smallest >= sigma_min else (1.0 - (smallest / sigma_min) ** 2) * lambda_max**2
+    JJt = J @ J.T
+    return J.T @ np.linalg.inv(JJt + lam2 * np.eye(J.shape[0]))
+
+
+class HierarchicalController:
+    """Task-space position tracking with a null-space joint target (module docstring)."""
+
+    def __init__(self, robot: RobotModel, gains: HierarchicalGains | None = None) -> None:
+        self.robot = robot
+        self.gains = gains or HierarchicalGains()
+
+    def velocity(self, q: np.ndarray, x_des: np.ndarray, dx_des: np.ndarray, q_des: np.ndarray) -> np.ndarray:
+        """Commanded joint velocity q̇_cmd (rad/s) at measured q."""
+        g = self.gains
+        x = self.robot.fk_ee(q)
+        J = self.robot.jacobian_ee(q)
+        J_pinv = damped_pinv(J, g.sigma_min, g.lambda_max)
+        task = J_pinv @ (np.asarray(dx_des, float) + g.k_x * (np.asarray(x_des, float) - x))
+        null = (np.eye(self.robot.nq) - J_pinv @ J) @ (g.k_q * (np.asarray(q_des, float) - q))
+        dq = task + null
+        peak = np.max(np.abs(dq))
+        if peak > g.dq_max:  # scale uniformly so the direction (and the task) is kept
+            dq *= g.dq_max / peak
+        return dq
+
+    def step(self, q: np.ndarray, x_des: np.ndarray, dx_des: np.ndarray, q_des: np.ndarray,
+             dt: float | None = None) -> np.ndarray:
+        """One outer cycle: q_cmd = q + q̇_cmd dt, kept inside the joint limits."""
+        dt = self.gains.cycle_s if dt is None else dt
+        q_cmd = np.asarray(q, float) + self.velocity(q, x_des, dx_des, q_des) * dt
+        return self.robot.clip_to_limits(q_cmd, self.gains.limit_margin)
+
+    def solve(self, x_target: np.ndarray, q_des: np.ndarray, q_start: np.ndarray,
+              tol: float = 1e-4, max_cycles: int = 2000) -> np.ndarray:
+        """Run the control law kinematically until the end-effector rests at x_target.
+
+        Returns the posture the controller settles in (its redundancy resolved toward q_des).
+        Raises :class:`UnreachableTarget` if the position error stays above ``tol`` (m).
+        """
+        q = np.asarray(q_start, float).copy()
+        x_target = np.asarray(x_target, float)
+        zero = np.zeros(3)
+        for _ in range(max_cycles):
+            q_next = self.step(q, x_target, zero, q_des)
+            if np.max(np.abs(q_next - q)) < 1e-7:
+                q = q_next
+                break
+            q = q_next
+        err = float(np.linalg.norm(self.robot.fk_ee(q) - x_target))
+        if err > tol:
+            raise UnreachableTarget(
+                f"target {np.round(x_target, 3).tolist()} m not reached (residual {err * 1000:.1f} mm)"
+            )
+        return q

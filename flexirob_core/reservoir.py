@@ -1,0 +1,367 @@
+"""The FlexIRob reservoir network: BPDC-trained readout plus intrinsic plasticity (paper Sec. III).
+
+Network (paper eqs. 1–2, Δt = 1). State z(k) = (u(k), y(k), q(k)) with input u = end-effector
+position (3, linear neurons), reservoir y (N = 300 logistic neurons) and output q (7 joint
+angles, linear neurons)::
+
+    x(k+1) = W_inp u(k) + W_res y(k) + W_fb q(k)          (W_net z(k) with Δt = 1)
+    y_i    = 1 / (1 + exp(−a_i x_i − b_i))                 (parametrised logistic, gain a, bias b)
+    q̂      = W_out y                                       (linear readout, the only trained weights)
+
+Learning, online and per network iteration:
+
+* BPDC, simplified (eq. 3), a normalised LMS step on the readout::
+
+      Δw_ij = η_BPDC / ‖y‖² · y_j (q_i − q̂_i)             (y: the state that produced q̂)
+
+* intrinsic plasticity (eqs. 4–5, Triesch's rule for the logistic, desired mean activity μ)::
+
+      Δb_i = η_IP (1 − (2 + 1/μ) y_i + y_i² / μ)
+      Δa_i = η_IP / a_i + x_i Δb_i
+
+Interpretation decisions (the paper leaves them open; see docs/reservoir.md):
+
+* **Table I connection rows.** "sparseness" is the connection probability (density) of a
+  sub-matrix; "init. range" r draws the present weights uniformly from [−r, r]. Input→reservoir
+  0.2/0.1, reservoir→reservoir 0.02/0.02. The "reservoir-output" row 0.2/0.1 is used for *both*
+  the fixed output→reservoir feedback W_fb and the initial readout W_out (the trained matrix).
+* **"Cycles".** The network is iterated ``cycles`` times per sample with the input held, so the
+  Δt = 1 dynamics of a static mapping settle (the reservoir is strongly contractive: spectral
+  radius ≈ 0.03); BPDC and IP adapt at every iteration of the adapting sweep. Table I's value
+  (100) is :data:`PAPER_CYCLES`; the default is 5, which is faithful (the state has settled to
+  < 1e-6 after 5 iterations) and 20× faster — see the benchmark for both.
+* **Output feedback.** The feedback q(k) is the network's own output q̂ in both sweeps (no
+  teacher forcing) so training and use see the same dynamics; ``teacher_forcing=True`` feeds the
+  target instead during the adapting sweep.
+* **Normalisation.** Inputs and outputs are mapped per dimension from the training data's
+  [min, max] to [−1, 1] (a dimension with a range below 1e-9 gets range 1 so it maps to 0).
+  The normalisation is part of the exported parameters.
+* **MSE.** Mean over samples and joints of the squared error of the evaluation sweep's output
+  (the last iteration per sample) in normalised units; ``mse_rad`` is the same in rad².
+* **Epochs.** One adapting sweep through the data in the given order (state reset at its start),
+  then one evaluation sweep without adaptation (state reset); stop when the evaluation MSE is
+  below ``mse_threshold`` (0.2) or after ``max_epochs`` (1000).
+* μ = 0.2 (desired mean activity; the paper does not give it), initial gains a = 1, biases b = 0.
+
+Determinism: all random weights come from ``numpy.random.default_rng(seed)``; the update order
+is fixed, so one seed gives bit-identical weights.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .errors import LearnerError, TrainingCancelled
+from .learner import FitProgress, FitResult, Learner, ProgressCallback, register_learner, validate_dataset
+
+PAPER_CYCLES = 100
+"""Table I's "cycles"."""
+
+
+@dataclass(frozen=True)
+class ReservoirConfig:
+    """Construction and learning parameters; defaults are Table I of the FlexIRob paper."""
+
+    n_reservoir: int = 300
+    inp_sparseness: float = 0.2
+    inp_range: float = 0.1
+    res_sparseness: float = 0.02
+    res_range: float = 0.02
+    out_sparseness: float = 0.2   # output→reservoir feedback and initial readout
+    out_range: float = 0.1
+    eta_ip: float = 0.00015
+    eta_bpdc: float = 0.015
+    mu: float = 0.2               # IP's desired mean activity
+    cycles: int = 5               # network iterations per sample (Table I: 100, see docstring)
+    mse_threshold: float = 0.2    # normalised units
+    max_epochs: int = 1000
+    teacher_forcing: bool = False
+    gain_init: float = 1.0
+    bias_init: float = 0.0
+    seed: int = 0
+
+    def validated(self) -> "ReservoirConfig":
+        """Return self or raise :class:`LearnerError` naming the bad field."""
+        if self.n_reservoir < 1:
+            raise LearnerError("n_reservoir must be >= 1")
+        for f in ("inp_sparseness", "res_sparseness", "out_sparseness"):
+            v = getattr(self, f)
+            if not 0.0 <= v <= 1.0:
+                raise LearnerError(f"{f} must be in [0, 1], got {v}")
+        for f in ("inp_range", "res_range", "out_range", "eta_ip", "eta_bpdc"):
+            if not (np.isfinite(getattr(self, f)) and getattr(self, f) >= 0):
+                raise LearnerError(f"{f} must be a finite number >= 0")
+        if not 0.0 < self.mu < 1.0:
+            raise LearnerError(f"mu must be in (0, 1), got {self.mu}")
+        if self.cycles < 1:
+            raise LearnerError(f"cycles must be >= 1, got {self.cycles}")
+        if self.max_epochs < 1:
+            raise LearnerError(f"max_epochs must be >= 1, got {self.max_epochs}")
+        if not (np.isfinite(self.mse_threshold) and self.mse_threshold >= 0):
+            raise LearnerError("mse_threshold must be a finite number >= 0")
+        if not self.gain_init > 0:
+            raise LearnerError("gain_init must be > 0")
+        return self
+
+
+class Normaliser:
+    """Per-dimension affine map [min, max] → [−1, 1]: z = (v − centre) / half_range."""
+
+    def __init__(self, centre: np.ndarray, half_range: np.ndarray) -> None:
+        self.centre = np.asarray(centre, dtype=np.float64)
+        self.half_range = np.asarray(half_range, dtype=np.float64)
+
+    @classmethod
+    def fit(cls, v: np.ndarray) -> "Normaliser":
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        half = (hi - lo) / 2.0
+        half = np.where(half < 0.5e-9, 1.0, half)  # constant dimension: avoid dividing by 0
+        return cls((hi + lo) / 2.0, half)
+
+    def forward(self, v: np.ndarray) -> np.ndarray:
+        return (v - self.centre) / self.half_range
+
+    def inverse(self, z: np.ndarray) -> np.ndarray:
+        return z * self.half_range + self.centre
+
+
+def _sparse_uniform(rng: np.random.Generator, shape: tuple[int, int], density: float, r: float) -> np.ndarray:
+    """Dense array with each entry present with probability ``density``, uniform in [−r, r]."""
+    mask = rng.random(shape) < density
+    return np.where(mask, rng.uniform(-r, r, shape), 0.0)
+
+
+def ip_update(x: np.ndarray, y: np.ndarray, a: np.ndarray, eta_ip: float, mu: float) -> tuple[np.ndarray, np.ndarray]:
+    """Intrinsic plasticity steps (Δa, Δb) of eqs. 4–5 for activations x and outputs y."""
+    db = eta_ip * (1.0 - (2.0 + 1.0 / mu) * y + (y * y) / mu)
+    da = eta_ip / a + x * db
+    return da, db
+
+
+def bpdc_update(y: np.ndarray, q: np.ndarray, q_hat: np.ndarray, eta: float) -> np.ndarray:
+    """Readout step ΔW_out (n_out × N) of eq. 3: η / ‖y‖² · (q − q̂) y^T."""
+    return np.multiply.outer((eta / (y @ y + 1e-12)) * (q - q_hat), y)
+
+
+@register_learner
+class ReservoirLearner(Learner):
+    """The paper's reservoir network (see the module docstring for every interpretation)."""
+
+    name = "reservoir"
+    n_in = 3
+    n_out = 7
+
+    def __init__(self, config: ReservoirConfig | None = None, **overrides) -> None:
+        cfg = config or ReservoirConfig()
+        if overrides:
+            try:
+                cfg = dataclasses.replace(cfg, **overrides)
+            except TypeError as exc:
+                raise LearnerError(f"bad reservoir option: {exc}") from None
+        self.config = cfg.validated()
+        self._init_weights()
+        self._fitted = False
+        self.result: FitResult | None = None
+        self.norm_x = Normaliser(np.zeros(self.n_in), np.ones(self.n_in))
+        self.norm_q = Normaliser(np.zeros(self.n_out), np.ones(self.n_out))
+        self.reset()
+
+    # --- construction -------------------------------------------------------------------------
+    def _init_weights(self) -> None:
+        c = self.config
+        rng = np.random.default_rng(c.seed)
+        n = c.n_reservoir
+        # Fixed order of draws: the same seed gives bit-identical weights.
+        self.w_inp = _sparse_uniform(rng, (n, self.n_in), c.inp_sparseness, c.inp_range)
+        self.w_res = _sparse_uniform(rng, (n, n), c.res_sparseness, c.res_range)
+        self.w_fb = _sparse_uniform(rng, (n, self.n_out), c.out_sparseness, c.out_range)
+        self.w_out = _sparse_uniform(rng, (self.n_out, n), c.out_sparseness, c.out_range)
+        self.gain = np.full(n, c.gain_init)
+        self.bias = np.full(n, c.bias_init)
+        self._refresh_sparse()
+
+    def _refresh_sparse(self) -> None:
+        # CSR pays off for W_res only (~2 % dense: 5 µs vs 11 µs per product at N = 300).
+        self._w_res_csr = sp.csr_matrix(self.w_res)
+
+    # --- dynamics -----------------------------------------------------------------------------
+    def reset(self) -> None:
+        self._y = np.zeros(self.config.n_reservoir)
+        self._q_fb = np.zeros(self.n_out)  # normalised output 0 = centre of the trained range
+
+    def _sweep(self, u: np.ndarray, target: np.ndarray | None) -> np.ndarray:
+        """Run the normalised sequence u (n×3) from a reset state; adapt if ``target`` is given.
+
+        Returns the normalised output q̂ (n×7) of the last iteration of every sample.
+        """
+        c = self.config
+        self.reset()
+        y, q_fb = self._y, self._q_fb
+        w_res, w_fb, w_out = self._w_res_csr, self.w_fb, self.w_out
+        a, b = self.gain, self.bias
+        drive = u @ self.w_inp.T  # input contribution, constant while a sample is held
+        out = np.empty((len(u), self.n_out))
+        adapt = target is not None
+        eta, eta_ip, mu = c.eta_bpdc, c.eta_ip, c.mu
+        k_y2 = 2.0 + 1.0 / mu
+        inv_mu = 1.0 / mu
+        tf = adapt and c.teacher_forcing
+        for k in range(len(u)):
+            d = drive[k]
+            for _ in range(c.cycles):
+                x = d + w_res @ y + w_fb @ q_fb
+                y = 1.0 / (1.0 + np.exp(-(a * x + b)))
+                q_hat = w_out @ y
+                if adapt:
+                    qk = target[k]
+                    # eq. 3 (in place: w_out is the learner's array)
+                    w_out += np.multiply.outer((eta / (y @ y)) * (qk - q_hat), y)
+                    # eqs. 4–5, with the pre-update gain in Δa
+                    db = eta_ip * (1.0 - k_y2 * y + inv_mu * (y * y))
+                    a += eta_ip / a + x * db
+                    b += db
+                    q_fb = qk if tf else q_hat
+                else:
+                    q_fb = q_hat
+            out[k] = q_hat
+        self._y, self._q_fb = y, q_fb
+        return out
+
+    def predict_one(self, x: np.ndarray) -> np.ndarray:
+        if not self._fitted:
+            raise LearnerError("the reservoir is not trained yet (call fit first)")
+        x = np.asarray(x, dtype=np.float64).reshape(-1)
+        if x.shape != (self.n_in,) or not np.all(np.isfinite(x)):
+            raise LearnerError(f"x must be {self.n_in} finite numbers, got shape {x.shape}")
+        d = self.w_inp @ self.norm_x.forward(x)
+        y, q_fb = self._y, self._q_fb
+        for _ in range(self.config.cycles):
+            xa = d + self._w_res_csr @ y + self.w_fb @ q_fb
+            y = 1.0 / (1.0 + np.exp(-(self.gain * xa + self.bias)))
+            q_fb = self.w_out @ y
+        self._y, self._q_fb = y, q_fb
+        return self.norm_q.inverse(q_fb)
+
+    def predict(self, x: np.ndarray) -> np.ndarray:
+        if not self._fitted:
+            raise LearnerError("the reservoir is not trained yet (call fit first)")
+        x = np.asarray(x, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != self.n_in:
+            raise LearnerError(f"x must have shape (n, {self.n_in}), got {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise LearnerError("x contains NaN or inf")
+        return self.norm_q.inverse(self._sweep(self.norm_x.forward(x), None))
+
+    # --- training -----------------------------------------------------------------------------
+    def fit(self, x: np.ndarray, q: np.ndarray, progress: ProgressCallback | None = None) -> FitResult:
+        """Epochs of (adapting sweep, evaluation sweep) until MSE < threshold or the epoch cap.
+
+        Starts from the seed's initial weights, so refitting is deterministic. If ``progress``
+        raises :class:`TrainingCancelled` the learner is left unfitted and the error propagates.
+        """
+        x, q = validate_dataset(x, q, self.n_in, self.n_out)
+        c = self.config
+        t0 = time.perf_counter()
+        self._init_weights()
+        self._fitted = False
+        self.norm_x, self.norm_q = Normaliser.fit(x), Normaliser.fit(q)
+        u, qn = self.norm_x.forward(x), self.norm_q.forward(q)
+        scale2 = self.norm_q.half_range ** 2
+        history: list[float] = []
+        mse = mse_rad = float("inf")
+        converged = False
+        epoch = 0
+        try:
+            with np.errstate(over="ignore"):  # exp overflow saturates the logistic to 0, harmless
+                for epoch in range(1, c.max_epochs + 1):
+                    self._sweep(u, qn)
+                    err = self._sweep(u, None) - qn
+                    mse = float(np.mean(err * err))
+                    mse_rad = float(np.mean(err * err * scale2))
+                    if not np.isfinite(mse):
+                        raise LearnerError(f"training diverged at epoch {epoch} (MSE is not finite)")
+                    history.append(mse)
+                    if progress is not None:
+                        progress(FitProgress(epoch, c.max_epochs, mse, mse_rad, time.perf_counter() - t0))
+                    if mse < c.mse_threshold:
+                        converged = True
+                        break
+        except TrainingCancelled:
+            self._fitted = False
+            raise
+        self._fitted = True
+        self.reset()
+        self.result = FitResult(epoch, mse, mse_rad, converged, time.perf_counter() - t0, len(x), tuple(history))
+        return self.result
+
+    @property
+    def is_fitted(self) -> bool:
+        return self._fitted
+
+    # --- parameters ---------------------------------------------------------------------------
+    def export_params(self) -> tuple[dict, dict[str, np.ndarray]]:
+        config = {"learner": self.name, "config": dataclasses.asdict(self.config), "fitted": self._fitted}
+        if self.result is not None:
+            config["result"] = _result_to_json(self.result)
+        arrays = {
+            "w_inp": self.w_inp, "w_res": self.w_res, "w_fb": self.w_fb, "w_out": self.w_out,
+            "gain": self.gain, "bias": self.bias,
+            "x_centre": self.norm_x.centre, "x_half_range": self.norm_x.half_range,
+            "q_centre": self.norm_q.centre, "q_half_range": self.norm_q.half_range,
+        }
+        return config, {k: v.copy() for k, v in arrays.items()}
+
+    @classmethod
+    def import_params(cls, config: dict, arrays: dict[str, np.ndarray]) -> "ReservoirLearner":
+        try:
+            cfg = ReservoirConfig(**config["config"])
+        except (KeyError, TypeError) as exc:
+            raise LearnerError(f"bad reservoir parameters: {exc}") from None
+        self = cls(cfg)
+        n = cfg.n_reservoir
+        shapes = {"w_inp": (n, cls.n_in), "w_res": (n, n), "w_fb": (n, cls.n_out), "w_out": (cls.n_out, n),
+                  "gain": (n,), "bias": (n,), "x_centre": (cls.n_in,), "x_half_range": (cls.n_in,),
+                  "q_centre": (cls.n_out,), "q_half_range": (cls.n_out,)}
+        got = _checked_arrays(arrays, shapes)
+        self.w_inp, self.w_res, self.w_fb, self.w_out = got["w_inp"], got["w_res"], got["w_fb"], got["w_out"]
+        self.gain, self.bias = got["gain"], got["bias"]
+        self.norm_x = Normaliser(got["x_centre"], got["x_half_range"])
+        self.norm_q = Normaliser(got["q_centre"], got["q_half_range"])
+        self._refresh_sparse()
+        self._fitted = bool(config.get("fitted", True))
+        if "result" in config:
+            self.result = _result_from_json(config["result"])
+        self.reset()
+        return self
+
+
+def _checked_arrays(arrays: dict[str, np.ndarray], shapes: dict[str, tuple[int, ...]]) -> dict[str, np.ndarray]:
+    """Copies of the named arrays as float64, checked for presence, shape and finiteness."""
+    out = {}
+    for key, shape in shapes.items():
+        if key not in arrays:
+            raise LearnerError(f"parameter array {key!r} is missing")
+        a = np.asarray(arrays[key])
+        if a.shape != shape:
+            raise LearnerError(f"parameter array {key!r} has shape {a.shape}, expected {shape}")
+        if not np.issubdtype(a.dtype, np.number) or not np.all(np.isfinite(a)):
+            raise LearnerError(f"parameter array {key!r} is not finite numbers")
+        out[key] = np.array(a, dtype=np.float64)
+    return out
+
+
+def _result_to_json(r: FitResult) -> dict:
+    d = dataclasses.asdict(r)
+    d["mse_history"] = list(r.mse_history)
+    return d
+
+
+def _result_from_json(d: dict) -> FitResult:
+    try:
+        return FitResult(**{**d, "mse_history": tuple(d.get("mse_history", ()))})
+    except TypeError as exc:
+        raise LearnerError(f"bad fit result in parameters: {exc}") from None
