@@ -28,16 +28,23 @@ Interpretation decisions (the paper leaves them open; see docs/reservoir.md):
 * **"Cycles".** The network is iterated ``cycles`` times per sample with the input held, so the
   Δt = 1 dynamics of a static mapping settle (the reservoir is strongly contractive: spectral
   radius ≈ 0.03); BPDC and IP adapt at every iteration of the adapting sweep. Table I's value
-  (100) is :data:`PAPER_CYCLES`; the default is 5, which is faithful (the state has settled to
-  < 1e-6 after 5 iterations) and 20× faster — see the benchmark for both.
+  (100) is :data:`PAPER_CYCLES`; the default is 10, which is faithful (the held state has
+  settled to machine precision after ~10 iterations) and needs about as many BPDC steps in total
+  to converge as 100 but far fewer evaluation iterations — see the benchmark for both.
+* **Sample order.** The adapting sweep presents the samples in a seeded random order per epoch
+  (``shuffle=True``): a normalised-LMS readout swept area by area forgets the first area; the
+  evaluation sweep runs in the given order. ``shuffle=False`` sweeps in the given order.
 * **Output feedback.** The feedback q(k) is the network's own output q̂ in both sweeps (no
   teacher forcing) so training and use see the same dynamics; ``teacher_forcing=True`` feeds the
   target instead during the adapting sweep.
 * **Normalisation.** Inputs and outputs are mapped per dimension from the training data's
   [min, max] to [−1, 1] (a dimension with a range below 1e-9 gets range 1 so it maps to 0).
   The normalisation is part of the exported parameters.
-* **MSE.** Mean over samples and joints of the squared error of the evaluation sweep's output
-  (the last iteration per sample) in normalised units; ``mse_rad`` is the same in rad².
+* **MSE.** ``mse`` (the stopping criterion) is the mean over samples of the squared error of the
+  7-vector output, summed over joints, in normalised units: MSE = 1/n Σ_k ‖q̂_n(k) − q_n(k)‖².
+  Summing over joints makes the paper's 0.2 a meaningful bar (≈ 0.029 per joint, ≈ 6° joint
+  error on the synthetic data) rather than one a mean predictor nearly meets. ``mse_rad`` follows
+  the :class:`~flexirob_core.learner.FitProgress` contract: mean over samples *and* joints, rad².
 * **Epochs.** One adapting sweep through the data in the given order (state reset at its start),
   then one evaluation sweep without adaptation (state reset); stop when the evaluation MSE is
   below ``mse_threshold`` (0.2) or after ``max_epochs`` (1000).
@@ -76,10 +83,11 @@ class ReservoirConfig:
     eta_ip: float = 0.00015
     eta_bpdc: float = 0.015
     mu: float = 0.2               # IP's desired mean activity
-    cycles: int = 5               # network iterations per sample (Table I: 100, see docstring)
+    cycles: int = 10              # network iterations per sample (Table I: 100, see docstring)
     mse_threshold: float = 0.2    # normalised units
     max_epochs: int = 1000
     teacher_forcing: bool = False
+    shuffle: bool = True          # present samples in a seeded random order in the adapting sweep
     gain_init: float = 1.0
     bias_init: float = 0.0
     seed: int = 0
@@ -277,10 +285,15 @@ class ReservoirLearner(Learner):
         epoch = 0
         try:
             with np.errstate(over="ignore"):  # exp overflow saturates the logistic to 0, harmless
+                order_rng = np.random.default_rng([c.seed, 1])
                 for epoch in range(1, c.max_epochs + 1):
-                    self._sweep(u, qn)
+                    if c.shuffle:
+                        idx = order_rng.permutation(len(u))
+                        self._sweep(u[idx], qn[idx])
+                    else:
+                        self._sweep(u, qn)
                     err = self._sweep(u, None) - qn
-                    mse = float(np.mean(err * err))
+                    mse = float(np.mean(np.sum(err * err, axis=1)))
                     mse_rad = float(np.mean(err * err * scale2))
                     if not np.isfinite(mse):
                         raise LearnerError(f"training diverged at epoch {epoch} (MSE is not finite)")
