@@ -1,0 +1,137 @@
+"""``flexirob train DATASET --learner NAME --out MODEL``: train a learner, show progress, save it.
+
+Argument *values* are parsed here rather than by argparse so that a bad value is one error
+line and exit 1 (argparse would print usage and exit 2).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from flexirob_core.dataset import load_dataset
+from flexirob_core.errors import FlexirobError
+from flexirob_core.learner import FitProgress, learner_class
+from flexirob_core.model_file import save_model
+
+
+class ArgumentValueError(FlexirobError):
+    """A command-line argument has a bad value."""
+
+
+def parse_int(name: str, text: str | None, minimum: int) -> int | None:
+    if text is None:
+        return None
+    try:
+        v = int(text)
+    except ValueError:
+        raise ArgumentValueError(f"{name} must be an integer, got {text!r}") from None
+    if v < minimum:
+        raise ArgumentValueError(f"{name} must be >= {minimum}, got {v}")
+    return v
+
+
+def parse_float(name: str, text: str | None, minimum: float) -> float | None:
+    if text is None:
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        raise ArgumentValueError(f"{name} must be a number, got {text!r}") from None
+    if not math.isfinite(v) or v < minimum:
+        raise ArgumentValueError(f"{name} must be a finite number >= {minimum}, got {text}")
+    return v
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temp file in the same folder and os.replace."""
+    directory = path.parent if str(path.parent) else Path(".")
+    if not directory.is_dir():
+        raise ArgumentValueError(f"{path}: folder {directory} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr: epoch / cap, evaluation MSE, elapsed time."""
+
+    def __init__(self, stream=None, width: int = 30) -> None:
+        # resolved now, not at import: tests and GUIs swap sys.stderr
+        self.stream, self.width, self.drawn = stream or sys.stderr, width, False
+
+    def __call__(self, p: FitProgress) -> None:
+        filled = int(self.width * p.epoch / max(p.max_epochs, 1))
+        bar = "#" * filled + "." * (self.width - filled)
+        self.stream.write(f"\rtrain [{bar}] epoch {p.epoch}/{p.max_epochs} mse {p.mse:.4f} "
+                          f"({p.mse_rad:.2e} rad²) {p.elapsed_s:.1f} s")
+        self.stream.flush()
+        self.drawn = True
+
+    def close(self) -> None:
+        if self.drawn:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def learner_options(name: str, seed: int | None, max_epochs: int | None, threshold: float | None,
+                    cycles: int | None) -> dict:
+    """Constructor options for the named learner (epoch options apply to the reservoir only)."""
+    opts: dict = {}
+    if seed is not None:
+        opts["seed"] = seed
+    if name == "reservoir":
+        for key, v in (("max_epochs", max_epochs), ("mse_threshold", threshold), ("cycles", cycles)):
+            if v is not None:
+                opts[key] = v
+    return opts
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.out:
+        raise ArgumentValueError("--out MODEL is required")
+    cls = learner_class(args.learner)
+    seed = parse_int("--seed", args.seed, 0)
+    max_epochs = parse_int("--max-epochs", args.max_epochs, 1)
+    threshold = parse_float("--mse-threshold", args.mse_threshold, 0.0)
+    cycles = parse_int("--cycles", args.cycles, 1)
+    data = load_dataset(args.dataset)
+    learner = cls(**learner_options(args.learner, seed, max_epochs, threshold, cycles))
+    bar = ProgressBar()
+    try:
+        result = learner.fit(data.x, data.q, None if args.quiet else bar)
+    finally:
+        bar.close()
+    out = save_model(args.out, learner)
+    report = {"learner": args.learner, "dataset": str(args.dataset), "model": str(out),
+              "samples": result.samples, "epochs": result.epochs, "mse": result.mse,
+              "mse_rad": result.mse_rad, "converged": result.converged, "seconds": result.seconds}
+    if args.json:
+        write_text_atomic(Path(args.json), json.dumps(report, indent=2) + "\n")
+    state = "converged" if result.converged else "stopped at the epoch cap"
+    print(f"{args.learner}: {state} after {result.epochs} epochs, MSE {result.mse:.4f} "
+          f"({result.mse_rad:.3e} rad²), {result.seconds:.2f} s → {out}")
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("train", help="train a learner on a dataset and save the model")
+    p.add_argument("dataset", help="DATASET: .npz with x (n×3, m) and q (n×7, rad), optional area")
+    p.add_argument("--learner", default="reservoir", help="reservoir (default) or esn-ridge")
+    p.add_argument("--seed", default=None, help="random seed (integer >= 0)")
+    p.add_argument("--max-epochs", default=None, help="epoch cap (reservoir; default 1000)")
+    p.add_argument("--mse-threshold", default=None, help="stop below this MSE (reservoir; default 0.2)")
+    p.add_argument("--cycles", default=None, help="network iterations per sample (reservoir; default 10)")
+    p.add_argument("--out", default=None, help="MODEL file to write (.npz)")
+    p.add_argument("--json", default=None, help="write a JSON report here")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)

@@ -1,0 +1,163 @@
+"""The BPDC reservoir: eqs. 3–5 by hand, learning the two-area task, determinism, round trip."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexirob_core.errors import DatasetError, LearnerError, TrainingCancelled
+from flexirob_core.reservoir import ReservoirConfig, ReservoirLearner
+from synthetic import two_area_dataset
+
+
+@pytest.fixture(scope="module")
+def data():
+    return two_area_dataset(180, seed=0)
+
+
+@pytest.fixture(scope="module")
+def heldout():
+    return two_area_dataset(60, seed=3)  # other helix samples, ±2 mm jitter
+
+
+@pytest.fixture(scope="module")
+def trained(data):
+    x, q, _ = data
+    learner = ReservoirLearner(seed=0)
+    result = learner.fit(x, q)
+    return learner, result
+
+
+def test_table_one_defaults():
+    c = ReservoirConfig()
+    assert (c.n_reservoir, c.inp_sparseness, c.inp_range, c.res_sparseness, c.res_range) == (300, 0.2, 0.1, 0.02, 0.02)
+    assert (c.out_sparseness, c.out_range, c.eta_ip, c.eta_bpdc) == (0.2, 0.1, 0.00015, 0.015)
+    assert (c.mse_threshold, c.max_epochs) == (0.2, 1000)
+    with pytest.raises(Exception):
+        c.cycles = 3  # frozen
+
+
+def test_bpdc_and_ip_equal_hand_computed_values():
+    """One adapting iteration of a 5-neuron network against eqs. 1–5 written out by hand."""
+    net = ReservoirLearner(n_reservoir=5, cycles=1, eta_bpdc=0.015, eta_ip=0.00015, mu=0.2, shuffle=False)
+    rng = np.random.default_rng(7)
+    net.w_inp = rng.uniform(-1, 1, (5, 3))
+    net.w_res = rng.uniform(-0.5, 0.5, (5, 5))
+    net.w_fb = rng.uniform(-0.5, 0.5, (5, 7))
+    net.w_out = rng.uniform(-0.5, 0.5, (7, 5))
+    net.gain = rng.uniform(0.5, 1.5, 5)
+    net.bias = rng.uniform(-0.5, 0.5, 5)
+    net._refresh_sparse()
+    u = np.array([[0.3, -0.7, 0.2]])
+    target = rng.uniform(-1, 1, (1, 7))
+    w_out0, a0, b0 = net.w_out.copy(), net.gain.copy(), net.bias.copy()
+
+    # by hand: from the reset state y = 0, q = 0 the activation is the input drive alone
+    eta, eta_ip, mu = 0.015, 0.00015, 0.2
+    x = [sum(net.w_inp[i, j] * u[0, j] for j in range(3)) for i in range(5)]
+    y = [1.0 / (1.0 + np.exp(-a0[i] * x[i] - b0[i])) for i in range(5)]
+    q_hat = [sum(w_out0[i, j] * y[j] for j in range(5)) for i in range(7)]
+    norm2 = sum(v * v for v in y)
+    w_expected = np.array([[w_out0[i, j] + eta / norm2 * y[j] * (target[0, i] - q_hat[i]) for j in range(5)]
+                           for i in range(7)])
+    db = [eta_ip * (1 - (2 + 1 / mu) * y[i] + y[i] ** 2 / mu) for i in range(5)]
+    da = [eta_ip / a0[i] + x[i] * db[i] for i in range(5)]
+
+    out = net._sweep(u, target)
+    np.testing.assert_allclose(out[0], q_hat, rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(net.w_out, w_expected, rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(net.gain, a0 + np.array(da), rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(net.bias, b0 + np.array(db), rtol=1e-13, atol=1e-15)
+
+
+def test_weights_follow_table_one_sparseness_and_ranges():
+    net = ReservoirLearner(seed=3)
+    for w, density, r in ((net.w_inp, 0.2, 0.1), (net.w_res, 0.02, 0.02), (net.w_fb, 0.2, 0.1), (net.w_out, 0.2, 0.1)):
+        assert np.max(np.abs(w)) <= r
+        assert abs(np.mean(w != 0) - density) < 0.35 * density + 0.02
+
+
+def test_learns_two_areas_and_predicts_held_out_points(trained, data, heldout):
+    learner, result = trained
+    _, q, area = data
+    assert result.converged and result.mse < 0.2
+    assert result.epochs == len(result.mse_history) and result.samples == len(q)
+    posture_gap = np.degrees(np.linalg.norm(q[area == 0].mean(0) - q[area == 1].mean(0)))
+    xt, qt, at = heldout
+    err = np.degrees(np.linalg.norm(learner.predict(xt) - qt, axis=1))
+    for a in (0, 1):
+        assert err[at == a].mean() < 0.25 * posture_gap, (a, err[at == a].mean(), posture_gap)
+
+
+def test_fixed_seed_gives_identical_weights(data):
+    x, q, _ = data
+    runs = []
+    for _ in range(2):
+        net = ReservoirLearner(seed=5, max_epochs=2, mse_threshold=0.0)
+        net.fit(x[::3], q[::3])
+        runs.append(net.export_params()[1])
+    for k in runs[0]:
+        assert np.array_equal(runs[0][k], runs[1][k]), k
+    other = ReservoirLearner(seed=6)
+    assert not np.array_equal(other.w_res, ReservoirLearner(seed=5).w_res)
+
+
+def test_export_import_round_trip_is_exact(trained, heldout):
+    learner, _ = trained
+    config, arrays = learner.export_params()
+    clone = ReservoirLearner.import_params(config, arrays)
+    for k, v in clone.export_params()[1].items():
+        assert np.array_equal(v, arrays[k])
+    assert clone.config == learner.config and clone.result == learner.result
+    xt = heldout[0]
+    assert np.array_equal(clone.predict(xt), learner.predict(xt))
+
+
+def test_import_rejects_bad_arrays(trained):
+    config, arrays = trained[0].export_params()
+    with pytest.raises(LearnerError, match="w_out"):
+        ReservoirLearner.import_params(config, {**arrays, "w_out": arrays["w_out"][:, :5]})
+    with pytest.raises(LearnerError, match="gain"):
+        ReservoirLearner.import_params(config, {k: v for k, v in arrays.items() if k != "gain"})
+    bad = arrays["bias"].copy()
+    bad[0] = np.nan
+    with pytest.raises(LearnerError):
+        ReservoirLearner.import_params(config, {**arrays, "bias": bad})
+
+
+def test_predict_before_fit_and_bad_config_are_clear_errors():
+    with pytest.raises(LearnerError, match="not trained"):
+        ReservoirLearner().predict(np.zeros((2, 3)))
+    with pytest.raises(LearnerError, match="cycles"):
+        ReservoirLearner(cycles=0)
+    with pytest.raises(LearnerError, match="bad reservoir option"):
+        ReservoirLearner(no_such_option=1)
+
+
+def test_bad_data_is_a_dataset_error():
+    with pytest.raises(DatasetError):
+        ReservoirLearner().fit(np.zeros((0, 3)), np.zeros((0, 7)))
+    x = np.zeros((20, 3))
+    x[3, 1] = np.inf
+    with pytest.raises(DatasetError, match="NaN or inf"):
+        ReservoirLearner().fit(x, np.zeros((20, 7)))
+
+
+def test_cancel_from_progress_leaves_learner_unfitted(data):
+    x, q, _ = data
+
+    def stop(p):
+        raise TrainingCancelled("stop")
+
+    net = ReservoirLearner(max_epochs=5)
+    with pytest.raises(TrainingCancelled):
+        net.fit(x[::4], q[::4], stop)
+    assert not net.is_fitted
+
+
+def test_predict_one_matches_predict(trained, heldout):
+    learner, _ = trained
+    xt = heldout[0][:20]
+    seq = learner.predict(xt)
+    learner.reset()
+    steps = np.array([learner.predict_one(v) for v in xt])
+    np.testing.assert_allclose(steps, seq, rtol=0, atol=1e-12)
