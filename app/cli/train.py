@@ -104,6 +104,9 @@ def run(args: argparse.Namespace) -> int:
     max_epochs = parse_int("--max-epochs", args.max_epochs, 1)
     threshold = parse_float("--mse-threshold", args.mse_threshold, 0.0)
     cycles = parse_int("--cycles", args.cycles, 1)
+    for target in (args.out, args.json):  # fail before a long fit, not after it
+        if target and not (Path(target).parent if str(Path(target).parent) else Path(".")).is_dir():
+            raise ArgumentValueError(f"{target}: folder {Path(target).parent} does not exist")
     data = load_dataset(args.dataset)
     learner = cls(**learner_options(args.learner, seed, max_epochs, threshold, cycles))
     bar = ProgressBar()
