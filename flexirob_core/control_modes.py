@@ -59,8 +59,8 @@ class ImpedanceMode(ControlMode):
 
     x0: np.ndarray
     q0: np.ndarray
-    k_x: float = 400.0
-    d_x: float = 40.0
+    k_x: float = 250.0
+    d_x: float = 30.0
     k_null: float = 400.0
     d_null: float = 40.0
     name: str = "impedance"

@@ -54,7 +54,7 @@ def test_impedance_returns_to_set_point_and_keeps_elbow(lwr, plant):
     push = lambda q, dq: ("lwr_flange", lwr.fk_ee(q), np.array([0.0, 20.0, 10.0]))  # noqa: E731
     s = run(plant, lwr, mode, 1.0, push)
     pushed = lwr.fk_ee(s.q) - x0
-    assert np.linalg.norm(pushed) > 0.03  # soft at the hand: 22 N against 400 N/m ≈ 5.6 cm
+    assert np.linalg.norm(pushed) > 0.03  # soft at the hand: 22 N against 250 N/m ≈ 9 cm
     assert np.linalg.norm(lwr.elbow_position(s.q) - e0) < 0.5 * np.linalg.norm(pushed)
     s = run(plant, lwr, mode, 2.0)
     assert np.linalg.norm(lwr.fk_ee(s.q) - x0) < 1e-3

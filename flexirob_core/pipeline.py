@@ -1,0 +1,105 @@
+"""Headless pipelines: teach a scene with the virtual tutor, train a learner, evaluate, and
+reproduce the paper's Table II — the same steps a browser user takes, without the browser."""
+from __future__ import annotations
+
+import time
+import tomllib
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .evaluation import EvaluationError, evaluation_boxes, evaluation_points, run_points, summarise
+from .learner import FitProgress, FitResult, Learner, learner_class
+from .scene import Scene, load_scene, parse_scene, scene_path
+from .session import Session
+from .tutor import TutorScript, VirtualTutor
+from .workcell import WorkCell
+
+Progress = Callable[[str], None]
+
+
+def scene_from_session(session: Session) -> Scene:
+    """The scene a session was taught in, from the TOML text it carries."""
+    return parse_scene(tomllib.loads(session.scene_text), Path(f"<session scene {session.scene_name}>"))
+
+
+def teach(scene: Scene | str, seed: int = 0, progress: Progress | None = None) -> Session:
+    """The virtual tutor teaches every training area of ``scene``; returns the new session."""
+    if isinstance(scene, str):
+        scene = load_scene(scene_path(scene))
+    rng = np.random.default_rng(seed)
+    script = TutorScript(helix_phase=float(rng.uniform(0, 2 * np.pi)))
+    cell = WorkCell(scene)
+    try:
+        cell.run(0.1)
+        VirtualTutor(cell, script, progress).teach_all()
+        text = scene.path.read_text() if scene.path is not None and scene.path.is_file() else ""
+        return Session(scene_name=scene.name, scene_text=text, robot=cell.robot.spec.name,
+                       areas=list(cell.recorder.areas), events=list(cell.interaction.events))
+    finally:
+        cell.close()
+
+
+def train(session: Session, learner: str = "reservoir", seed: int = 0,
+          progress: Callable[[FitProgress], None] | None = None, **config) -> tuple[Learner, FitResult]:
+    """Fit a learner on the session's samples (in this process) and store it in the session."""
+    x, q, _ = session.dataset()
+    cls = learner_class(learner)
+    model = cls(seed=seed, **config)
+    result = model.fit(x, q, progress)
+    session.learner_name = learner
+    session.learner_config = {"seed": seed, **config}
+    session.model = model.export_params()  # its config carries the fit result
+    return model, result
+
+
+def trained_learner(session: Session) -> Learner:
+    if session.model is None or session.learner_name is None:
+        raise EvaluationError("the session has no trained model: train it first")
+    config, arrays = session.model
+    return learner_class(session.learner_name).import_params(config, arrays)
+
+
+def evaluate(session: Session, seed: int = 0, baseline: bool = True,
+             progress: Progress | None = None, keep_runs: bool = False) -> dict:
+    """Run the evaluation protocol on the session's scene; store and return the results."""
+    scene = scene_from_session(session)
+    learner = trained_learner(session)
+    boxes = evaluation_boxes(session.areas)
+    points = evaluation_points(boxes, seed)
+    say = progress or (lambda message: None)
+    runs = {}
+    t0 = time.perf_counter()
+    for label, posture, reset in (("learned", learner.predict_one, learner.reset),
+                                  ("baseline", None, None)):
+        if label == "baseline" and not baseline:
+            continue
+        cell = WorkCell(scene)
+        try:
+            home = cell.robot.home.copy()
+            source = posture if posture is not None else (lambda x, home=home: home)
+            cell.run(0.05)
+            runs[label] = run_points(cell, source, points, reset,
+                                     progress=lambda i, n, label=label: say(f"{label}: trajectory {i}/{n}"))
+        finally:
+            cell.close()
+    areas = summarise(runs["learned"], runs.get("baseline"))
+    result = {
+        "scene": session.scene_name,
+        "seed": seed,
+        "learner": session.learner_name,
+        "points": [len(a) for a in session.areas],
+        "area_names": [a.name for a in session.areas],
+        "areas": areas,
+        "boxes": {n: {"min": b.min.tolist(), "max": b.max.tolist()} for n, b in boxes.items()},
+        "seconds": time.perf_counter() - t0,
+    }
+    training = session.model[0].get("result", {}) if session.model else {}
+    result.update({k: training[k] for k in ("epochs", "mse", "mse_rad", "converged") if k in training})
+    session.evaluation = result
+    if keep_runs:
+        result["_runs"] = runs
+    return result
