@@ -23,7 +23,6 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from .robot_model import RobotModel
 
@@ -91,7 +90,7 @@ class JointPositionMode(ControlMode):
     def torque(self, robot: RobotModel, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         dq_cmd = np.zeros_like(q) if self.dq_cmd is None else self.dq_cmd
         ddq = self.omega**2 * (self.q_cmd - q) + 2.0 * self.zeta * self.omega * (dq_cmd - dq)
-        return pin.rnea(robot.model, robot.data, q, dq, ddq).copy()
+        return robot.rnea(q, dq, ddq)
 
 
 @dataclass

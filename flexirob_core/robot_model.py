@@ -98,6 +98,11 @@ class RobotModel:
             raise RobotModelError(f"home posture has {self.home.size} values, the robot has {self.nq} joints")
         #: Names of the links (bodies) in kinematic order, excluding the universe.
         self.link_names: list[str] = [f.name for f in self.model.frames if f.type == pin.FrameType.BODY]
+        # The 1 kHz loop asks for positions and Jacobians of several points at the same q;
+        # remember the q that ``data`` holds so each is computed once per step.
+        self._kin_q: np.ndarray | None = None
+        self._jac_ready = False
+        self._lower = np.tril_indices(self.nq, -1)
 
     @classmethod
     def lwr(cls, tool_offset: np.ndarray | None = None) -> "RobotModel":
@@ -116,8 +121,21 @@ class RobotModel:
         return q
 
     def forward(self, q: np.ndarray) -> None:
-        """Update all frame placements for q (called by the accessors below)."""
-        pin.framesForwardKinematics(self.model, self.data, self._check_q(q))
+        """Update all frame placements for q (called by the accessors below; cached per q)."""
+        q = self._check_q(q)
+        if self._kin_q is not None and np.array_equal(q, self._kin_q):
+            return
+        pin.framesForwardKinematics(self.model, self.data, q)
+        self._kin_q = q.copy()
+        self._jac_ready = False
+
+    def _other_q(self, q: np.ndarray) -> np.ndarray:
+        """For algorithms that recompute placements in ``data``: drop the cache if q differs."""
+        q = self._check_q(q)
+        if self._kin_q is not None and not np.array_equal(q, self._kin_q):
+            self._kin_q = None
+            self._jac_ready = False
+        return q
 
     def link_poses(self, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """World pose (position (3,), rotation (3,3)) of every link frame."""
@@ -156,10 +174,12 @@ class RobotModel:
 
     def point_jacobian(self, q: np.ndarray, frame: str, offset: np.ndarray | None = None) -> np.ndarray:
         """Translational Jacobian (3, nq) of a point fixed in ``frame`` (offset in that frame)."""
-        q = self._check_q(q)
         fid = self.model.getFrameId(frame)
-        pin.computeJointJacobians(self.model, self.data, q)
-        pin.updateFramePlacements(self.model, self.data)
+        self.forward(q)
+        if not self._jac_ready:
+            pin.computeJointJacobians(self.model, self.data, self._kin_q)
+            pin.updateFramePlacements(self.model, self.data)
+            self._jac_ready = True
         J6 = pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
         J = J6[:3].copy()
         if offset is not None and np.any(offset):
@@ -178,15 +198,16 @@ class RobotModel:
     # --- dynamics ---------------------------------------------------------------------------
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """Gravity torque g(q) (nq,), N·m: the torque that holds the arm still."""
-        return pin.computeGeneralizedGravity(self.model, self.data, self._check_q(q)).copy()
+        return pin.computeGeneralizedGravity(self.model, self.data, self._other_q(q)).copy()
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        M = pin.crba(self.model, self.data, self._check_q(q))
-        return np.triu(M) + np.triu(M, 1).T
+        M = pin.crba(self.model, self.data, self._other_q(q)).copy()
+        M[self._lower] = M.T[self._lower]  # crba fills the upper triangle
+        return M
 
     def rnea(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Inverse dynamics τ = M(q) q̈ + C(q, q̇) q̇ + g(q)."""
-        return pin.rnea(self.model, self.data, self._check_q(q), np.asarray(dq, float), np.asarray(ddq, float)).copy()
+        return pin.rnea(self.model, self.data, self._other_q(q), np.asarray(dq, float), np.asarray(ddq, float)).copy()
 
     # --- limits -----------------------------------------------------------------------------
     def within_limits(self, q: np.ndarray, margin: float = 0.0) -> bool:
