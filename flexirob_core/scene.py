@@ -332,7 +332,7 @@ def _read_constraint(rd: _Reader, d: dict, where: str) -> PostureConstraint | No
         return None
     zmax = rd.number(d, "elbow_z_max", f"{where}.elbow_z_max", required=False)
     zmin = rd.number(d, "elbow_z_min", f"{where}.elbow_z_min", required=False)
-    if elbow is None and zmax is None and zmin is None:
+    if not any(k in d for k in ("elbow", "elbow_z_max", "elbow_z_min")):
         rd.p.add(where, "empty constraint: give elbow = \"up\"|\"down\"|\"left\"|\"right\" and/or elbow_z_max / elbow_z_min")
         return None
     if zmax is not None and zmin is not None and zmin >= zmax:
