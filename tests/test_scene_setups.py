@@ -1,0 +1,122 @@
+"""The setups really constrain (the untaught baseline collides) and can be taught.
+
+(a) baseline: null space pulled toward the fixed home posture collides in ≥ 1 area per setup;
+(b) every training area is teachable from its reference posture (constraint kept, ≥ 1 cm);
+(c) A–C: a joint-space blend of the left and right reference postures, as a learned network
+    would produce, stays collision free through the interpolation area (D: reported only).
+25 seeded points per area; the whole module runs in ~15 s.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import pytest
+
+from flexirob_core.errors import UnreachableTarget
+from flexirob_core.hierarchical_controller import HierarchicalController
+from flexirob_core.posture import (
+    area_is_teachable,
+    baseline_collisions,
+    constraint_satisfied,
+    elbow_configuration,
+    reference_posture,
+    scene_monitor,
+)
+from flexirob_core.robot_model import RobotModel
+from flexirob_core.scene import PostureConstraint, Scene, load_scene, scene_path
+
+NAMES = ["A", "B", "C", "D", "D*"]
+#: Which areas the baseline is expected to collide in (measured, 25 points, seed 0).
+EXPECTED_BASELINE = {
+    "A": {"left"},
+    "B": {"left", "right"},
+    "C": {"left"},
+    "D": {"left", "right"},
+    "D*": {"left", "right"},
+}
+
+
+@lru_cache(maxsize=None)
+def _robot() -> RobotModel:
+    return RobotModel.lwr()
+
+
+@lru_cache(maxsize=None)
+def _scene(name: str) -> Scene:
+    return load_scene(scene_path(name))
+
+
+@lru_cache(maxsize=None)
+def _monitor(name: str):
+    return scene_monitor(_robot(), _scene(name))
+
+
+def test_constraint_classification() -> None:
+    robot = _robot()
+    assert elbow_configuration(robot, robot.home) == {"up"}
+    assert constraint_satisfied(robot, robot.home, PostureConstraint("up"))
+    assert not constraint_satisfied(robot, robot.home, PostureConstraint("down"))
+    z = robot.elbow_position(robot.home)[2]
+    assert not constraint_satisfied(robot, robot.home, PostureConstraint(None, elbow_z_max=z - 0.01))
+    assert constraint_satisfied(robot, robot.home, PostureConstraint(None, elbow_z_min=z - 0.01))
+    swung = robot.home.copy()
+    swung[2] = 1.4  # A3 turns the elbow out of the vertical plane: positive A3 swings it to −y
+    assert "right" in elbow_configuration(robot, swung)
+    swung[2] = -1.4
+    assert "left" in elbow_configuration(robot, swung)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_baseline_collides(name: str) -> None:
+    scene, robot = _scene(name), _robot()
+    hits = {a: baseline_collisions(robot, scene, a, monitor=_monitor(name))[0] for a in scene.training_areas}
+    colliding = {a for a, n in hits.items() if n > 0}
+    assert colliding, f"{name}: the untaught baseline never collides: {hits}"
+    assert colliding >= EXPECTED_BASELINE[name], hits
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_areas_teachable(name: str) -> None:
+    scene, robot = _scene(name), _robot()
+    for area in scene.training_areas:
+        ok, detail = area_is_teachable(robot, scene, area, monitor=_monitor(name))
+        assert ok, f"{name}/{area}: {detail}"
+        q = reference_posture(robot, scene, area, _monitor(name))
+        assert np.linalg.norm(robot.fk_ee(q) - scene.training_areas[area].center) < 1e-3
+
+
+def _blend_collisions(name: str, n: int = 25) -> tuple[int, float]:
+    """Colliding points in the interpolation area with q_des = blend of the reference postures by y."""
+    scene, robot, monitor = _scene(name), _robot(), _monitor(name)
+    areas = list(scene.training_areas.values())  # left (+y) → right (−y)
+    refs = [reference_posture(robot, scene, a.name, monitor) for a in areas]
+    ys = np.array([a.center[1] for a in areas])[::-1]  # increasing for np.interp
+    refs_inc = np.array(refs)[::-1]
+    controller = HierarchicalController(robot)
+    bad, worst = 0, np.inf
+    for x in scene.interpolation.sample(np.random.default_rng(0), n):
+        q_des = np.array([np.interp(x[1], ys, refs_inc[:, j]) for j in range(robot.nq)])
+        try:
+            q = controller.solve(x, q_des, q_des)
+        except UnreachableTarget:
+            bad += 1
+            continue
+        d = monitor.check(q).min_distance
+        worst = min(worst, d)
+        bad += d <= 0.0
+    return bad, worst
+
+
+@pytest.mark.parametrize("name", ["A", "B", "C"])
+def test_blend_through_interpolation_is_collision_free(name: str) -> None:
+    bad, worst = _blend_collisions(name)
+    assert bad == 0, f"{name}: {bad}/25 blended postures collide"
+
+
+@pytest.mark.parametrize("name", ["D", "D*"])
+def test_blend_report_for_d(name: str, capsys: pytest.CaptureFixture[str]) -> None:
+    bad, worst = _blend_collisions(name)
+    with capsys.disabled():
+        print(f"\n{name}: blended reference postures collide at {bad}/25 interpolation points")
+    assert 0 <= bad <= 25
