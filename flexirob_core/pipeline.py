@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import time
 import tomllib
-from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -102,4 +100,53 @@ def evaluate(session: Session, seed: int = 0, baseline: bool = True,
     session.evaluation = result
     if keep_runs:
         result["_runs"] = runs
+    return result
+
+
+#: The paper's Table II (and Sec. V-B for D*): training points per area, epochs, final MSE,
+#: per area (error mean mm, error std mm, collisions). None = not reported.
+PAPER_TABLE_II: dict[str, dict] = {
+    "A": {"points": [177, 195], "epochs": 202, "mse": "< 0.2",
+          "areas": {"left": (2.0, 0.6, 0), "right": (1.6, 0.8, 0), "interpolation": (1.9, 0.5, 0)}},
+    "B": {"points": [250, 232], "epochs": 237, "mse": "< 0.2",
+          "areas": {"left": (1.8, 0.6, 0), "right": (2.0, 0.7, 0), "interpolation": (1.9, 0.5, 0)}},
+    "C": {"points": [125, 155], "epochs": 275, "mse": "< 0.2",
+          "areas": {"left": (2.0, 0.6, 0), "right": (1.6, 0.7, 0), "interpolation": (1.7, 0.6, 0)}},
+    "D": {"points": [159, 163], "epochs": 1000, "mse": "0.2017",
+          "areas": {"left": (1.9, 0.6, 0), "right": (1.6, 0.7, 0), "interpolation": (1.6, 0.5, 16)}},
+    "D*": {"points": None, "epochs": None, "mse": None,
+           "areas": {"left": (None, None, None), "right": (None, None, None), "interpolation": (None, None, 3)}},
+}
+
+
+def reproduce_setup(name: str, seed: int = 0, learner: str = "reservoir",
+                    figures_dir: str | None = None, progress: Progress | None = None) -> dict:
+    """Tutor → train → evaluate one setup; the result is one entry of ``reproduce``'s JSON."""
+    say = progress or (lambda message: None)
+    t0 = time.perf_counter()
+    say(f"{name}: teaching")
+    session = teach(name, seed=seed)
+    t_teach = time.perf_counter() - t0
+    say(f"{name}: training {learner} on {session.sample_count} samples")
+    _, fit = train(session, learner, seed=seed)
+    say(f"{name}: evaluating ({fit.epochs} epochs, MSE {fit.mse:.3f})")
+    result = evaluate(session, seed=seed, keep_runs=figures_dir is not None)
+    runs = result.pop("_runs", None)
+    if figures_dir is not None:
+        from .figures import setup_figure
+
+        out = Path(figures_dir) / f"setup_{name.replace('*', 'star')}.png"
+        setup_figure(scene_from_session(session), session, runs["learned"], result, out)
+        result["figure"] = str(out)
+    result.update({
+        "setup": name,
+        "learner": learner,
+        "epochs": fit.epochs,
+        "mse": fit.mse,
+        "mse_rad": fit.mse_rad,
+        "converged": fit.converged,
+        "train_seconds": fit.seconds,
+        "teach_seconds": t_teach,
+        "seconds": time.perf_counter() - t0,
+    })
     return result

@@ -12,7 +12,7 @@ import numpy as np
 from flexirob_core.errors import DatasetError
 from flexirob_core.model_file import load_model
 
-from .train import ArgumentValueError
+from ._common import ArgumentValueError
 
 
 def load_inputs(path: Path) -> np.ndarray:

@@ -1,0 +1,53 @@
+"""Helpers shared by the CLI verbs: argument values checked by hand (one line, exit 1) and
+atomic text output."""
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from pathlib import Path
+
+from flexirob_core.errors import FlexirobError
+
+
+class ArgumentValueError(FlexirobError):
+    """A command-line argument has a bad value."""
+
+
+def parse_int(name: str, text: str | None, minimum: int) -> int | None:
+    if text is None:
+        return None
+    try:
+        v = int(text)
+    except ValueError:
+        raise ArgumentValueError(f"{name} must be an integer, got {text!r}") from None
+    if v < minimum:
+        raise ArgumentValueError(f"{name} must be >= {minimum}, got {v}")
+    return v
+
+
+def parse_float(name: str, text: str | None, minimum: float) -> float | None:
+    if text is None:
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        raise ArgumentValueError(f"{name} must be a number, got {text!r}") from None
+    if not math.isfinite(v) or v < minimum:
+        raise ArgumentValueError(f"{name} must be a finite number >= {minimum}, got {text}")
+    return v
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temp file in the same folder and os.replace."""
+    directory = path.parent if str(path.parent) else Path(".")
+    if not directory.is_dir():
+        raise ArgumentValueError(f"{path}: folder {directory} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
