@@ -52,6 +52,13 @@ Interpretation decisions (the paper leaves them open; see docs/reservoir.md):
 
 Determinism: all random weights come from ``numpy.random.default_rng(seed)``; the update order
 is fixed, so one seed gives bit-identical weights.
+
+Backends: the inner loops (adapting sweep, evaluation sweep, ``predict_one``'s iterations) run in
+a numba-compiled kernel (:mod:`flexirob_core._reservoir_kernels`, ``backend="numba"``, the
+default when numba is importable) or in the numpy reference code (``backend="numpy"``). Both
+compute the same operations in the same order; they differ only by floating-point rounding in
+the dot products and ``exp`` (see docs/reservoir.md for by how much). The backend is a run-time
+choice, not part of the exported parameters.
 """
 from __future__ import annotations
 
@@ -64,6 +71,13 @@ import scipy.sparse as sp
 
 from .errors import LearnerError, TrainingCancelled
 from .learner import FitProgress, FitResult, Learner, ProgressCallback, register_learner, validate_dataset
+
+try:
+    from ._reservoir_kernels import sweep_kernel as _sweep_kernel
+except ImportError:  # numba missing: the numpy reference path still works
+    _sweep_kernel = None
+
+BACKENDS = ("auto", "numba", "numpy")
 
 PAPER_CYCLES = 100
 """Table I's "cycles"."""
@@ -163,7 +177,8 @@ class ReservoirLearner(Learner):
     n_in = 3
     n_out = 7
 
-    def __init__(self, config: ReservoirConfig | None = None, **overrides) -> None:
+    def __init__(self, config: ReservoirConfig | None = None, *, backend: str = "auto", **overrides) -> None:
+        self.backend = _resolve_backend(backend)
         cfg = config or ReservoirConfig()
         if overrides:
             try:
@@ -193,8 +208,15 @@ class ReservoirLearner(Learner):
         self._refresh_sparse()
 
     def _refresh_sparse(self) -> None:
-        # CSR pays off for W_res only (~2 % dense: 5 µs vs 11 µs per product at N = 300).
+        """Derived forms of the fixed weights; call after replacing w_res or w_fb."""
+        # numpy: CSR pays off for W_res only (~2 % dense: 5 µs vs 11 µs per product at N = 300).
         self._w_res_csr = sp.csr_matrix(self.w_res)
+        # numba: W_res as CSR too (1.9 µs vs 4 µs dense at N = 300, bit-identical to scipy's
+        # CSR product: same summation order); W_fb transposed so its product is a vector loop.
+        csr = self._w_res_csr
+        self._w_res_parts = (csr.indptr.astype(np.int64), csr.indices.astype(np.int64),
+                             np.ascontiguousarray(csr.data, dtype=np.float64))
+        self._w_fb_t = np.ascontiguousarray(self.w_fb.T, dtype=np.float64)
 
     # --- dynamics -----------------------------------------------------------------------------
     def reset(self) -> None:
@@ -206,6 +228,36 @@ class ReservoirLearner(Learner):
 
         Returns the normalised output q̂ (n×7) of the last iteration of every sample.
         """
+        if self.backend == "numpy":
+            return self._sweep_numpy(u, target)
+        self.reset()
+        drive = u @ self.w_inp.T  # same numpy product as the reference path
+        return self._run_kernel(drive, target)
+
+    def _run_kernel(self, drive: np.ndarray, target: np.ndarray | None) -> np.ndarray:
+        """Run the compiled kernel from the current state (self._y, self._q_fb) and keep its end state."""
+        c = self.config
+        # The kernel updates w_out, gain and bias in place: make sure they are the learner's own
+        # contiguous float64 arrays (a no-op unless someone assigned another array).
+        for name in ("w_out", "gain", "bias"):
+            arr = getattr(self, name)
+            if not (isinstance(arr, np.ndarray) and arr.dtype == np.float64 and arr.flags.c_contiguous
+                    and arr.flags.writeable):
+                setattr(self, name, np.array(arr, dtype=np.float64, order="C"))
+        adapt = target is not None
+        tgt = np.ascontiguousarray(target, dtype=np.float64) if adapt else np.zeros((0, self.n_out))
+        y = np.array(self._y, dtype=np.float64)
+        q_fb = np.array(self._q_fb, dtype=np.float64)
+        out = np.empty((len(drive), self.n_out))
+        indptr, indices, data = self._w_res_parts
+        _sweep_kernel(np.ascontiguousarray(drive, dtype=np.float64), tgt, adapt, adapt and c.teacher_forcing,
+                      c.cycles, indptr, indices, data, self._w_fb_t, self.w_out, self.gain, self.bias, y, q_fb,
+                      c.eta_bpdc, c.eta_ip, 2.0 + 1.0 / c.mu, 1.0 / c.mu, out)
+        self._y, self._q_fb = y, q_fb
+        return out
+
+    def _sweep_numpy(self, u: np.ndarray, target: np.ndarray | None) -> np.ndarray:
+        """The numpy reference of :meth:`_sweep`."""
         c = self.config
         self.reset()
         y, q_fb = self._y, self._q_fb
@@ -246,6 +298,8 @@ class ReservoirLearner(Learner):
         if x.shape != (self.n_in,) or not np.all(np.isfinite(x)):
             raise LearnerError(f"x must be {self.n_in} finite numbers, got shape {x.shape}")
         d = self.w_inp @ self.norm_x.forward(x)
+        if self.backend != "numpy":
+            return self.norm_q.inverse(self._run_kernel(d[None, :], None)[0])
         y, q_fb = self._y, self._q_fb
         for _ in range(self.config.cycles):
             xa = d + self._w_res_csr @ y + self.w_fb @ q_fb
@@ -329,12 +383,12 @@ class ReservoirLearner(Learner):
         return config, {k: v.copy() for k, v in arrays.items()}
 
     @classmethod
-    def import_params(cls, config: dict, arrays: dict[str, np.ndarray]) -> "ReservoirLearner":
+    def import_params(cls, config: dict, arrays: dict[str, np.ndarray], backend: str = "auto") -> "ReservoirLearner":
         try:
             cfg = ReservoirConfig(**config["config"])
         except (KeyError, TypeError) as exc:
             raise LearnerError(f"bad reservoir parameters: {exc}") from None
-        self = cls(cfg)
+        self = cls(cfg, backend=backend)
         n = cfg.n_reservoir
         shapes = {"w_inp": (n, cls.n_in), "w_res": (n, n), "w_fb": (n, cls.n_out), "w_out": (cls.n_out, n),
                   "gain": (n,), "bias": (n,), "x_centre": (cls.n_in,), "x_half_range": (cls.n_in,),
@@ -350,6 +404,17 @@ class ReservoirLearner(Learner):
             self.result = _result_from_json(config["result"])
         self.reset()
         return self
+
+
+def _resolve_backend(backend: str) -> str:
+    """"auto" → "numba" if numba is importable, else "numpy"; "numba" without numba is an error."""
+    if backend not in BACKENDS:
+        raise LearnerError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if backend == "auto":
+        return "numba" if _sweep_kernel is not None else "numpy"
+    if backend == "numba" and _sweep_kernel is None:
+        raise LearnerError("backend 'numba' needs the numba package (pip install numba)")
+    return backend
 
 
 def _checked_arrays(arrays: dict[str, np.ndarray], shapes: dict[str, tuple[int, ...]]) -> dict[str, np.ndarray]:

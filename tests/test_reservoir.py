@@ -36,9 +36,11 @@ def test_table_one_defaults():
         c.cycles = 3  # frozen
 
 
-def test_bpdc_and_ip_equal_hand_computed_values():
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_bpdc_and_ip_equal_hand_computed_values(backend):
     """One adapting iteration of a 5-neuron network against eqs. 1–5 written out by hand."""
-    net = ReservoirLearner(n_reservoir=5, cycles=1, eta_bpdc=0.015, eta_ip=0.00015, mu=0.2, shuffle=False)
+    net = ReservoirLearner(n_reservoir=5, cycles=1, eta_bpdc=0.015, eta_ip=0.00015, mu=0.2, shuffle=False,
+                           backend=backend)
     rng = np.random.default_rng(7)
     net.w_inp = rng.uniform(-1, 1, (5, 3))
     net.w_res = rng.uniform(-0.5, 0.5, (5, 5))
@@ -161,3 +163,42 @@ def test_predict_one_matches_predict(trained, heldout):
     learner.reset()
     steps = np.array([learner.predict_one(v) for v in xt])
     np.testing.assert_allclose(steps, seq, rtol=0, atol=1e-12)
+
+
+def test_compiled_backend_equals_numpy_reference(data):
+    """The numba kernel computes what the numpy reference computes, up to rounding (≲ 1e-12)."""
+    x, q, _ = data
+    x, q = x[::6], q[::6]
+    nets = {}
+    for backend in ("numpy", "numba"):
+        net = ReservoirLearner(n_reservoir=40, res_sparseness=0.2, seed=2, max_epochs=4, mse_threshold=0.0,
+                               backend=backend)
+        assert net.backend == backend
+        nets[backend] = (net, net.fit(x, q))
+    (ref, r_ref), (fast, r_fast) = nets["numpy"], nets["numba"]
+    assert r_fast.epochs == r_ref.epochs == 4
+    np.testing.assert_allclose(r_fast.mse_history, r_ref.mse_history, rtol=1e-12, atol=0)
+    a_ref, a_fast = ref.export_params()[1], fast.export_params()[1]
+    for k in a_ref:
+        np.testing.assert_allclose(a_fast[k], a_ref[k], rtol=1e-12, atol=1e-15, err_msg=k)
+    np.testing.assert_allclose(fast.predict(x), ref.predict(x), rtol=1e-12, atol=1e-14)
+    ref.reset(), fast.reset()
+    for v in x[:5]:
+        np.testing.assert_allclose(fast.predict_one(v), ref.predict_one(v), rtol=1e-12, atol=1e-14)
+    # teacher forcing and the unshuffled order go through the same kernel
+    for opts in ({"teacher_forcing": True}, {"shuffle": False, "cycles": 3}):
+        w = [ReservoirLearner(n_reservoir=30, seed=4, max_epochs=2, mse_threshold=0.0, backend=b, **opts)
+             for b in ("numpy", "numba")]
+        for net in w:
+            net.fit(x, q)
+        np.testing.assert_allclose(w[1].w_out, w[0].w_out, rtol=1e-12, atol=1e-15, err_msg=str(opts))
+        np.testing.assert_allclose(w[1].gain, w[0].gain, rtol=1e-12, err_msg=str(opts))
+
+
+def test_backend_choice():
+    assert ReservoirLearner().backend == "numba"  # numba is a dependency
+    with pytest.raises(LearnerError, match="backend"):
+        ReservoirLearner(backend="cuda")
+    config, arrays = ReservoirLearner(n_reservoir=10).export_params()
+    assert "backend" not in config["config"]  # a run-time choice, not a parameter
+    assert ReservoirLearner.import_params(config, arrays, backend="numpy").backend == "numpy"
