@@ -55,18 +55,33 @@ class HierarchicalController:
         self.gains = gains or HierarchicalGains()
 
     def velocity(self, q: np.ndarray, x_des: np.ndarray, dx_des: np.ndarray, q_des: np.ndarray) -> np.ndarray:
-        """Commanded joint velocity q̇_cmd (rad/s) at measured q."""
+        """Commanded joint velocity q̇_cmd (rad/s) at q, respecting joint limits and ``dq_max``.
+
+        Priorities are kept under the bounds: the null-space motion is scaled down before the
+        task motion is, and a joint that would cross its limit within one cycle is locked
+        (its Jacobian column removed) and the task re-solved with the others — the task
+        stays exact as long as the remaining joints can do it.
+        """
         g = self.gains
-        x = self.robot.fk_ee(q)
-        J = self.robot.jacobian_ee(q)
-        J_pinv = damped_pinv(J, g.sigma_min, g.lambda_max)
-        task = J_pinv @ (np.asarray(dx_des, float) + g.k_x * (np.asarray(x_des, float) - x))
-        null = (np.eye(self.robot.nq) - J_pinv @ J) @ (g.k_q * (np.asarray(q_des, float) - q))
-        dq = task + null
-        peak = np.max(np.abs(dq))
-        if peak > g.dq_max:  # scale uniformly so the direction (and the task) is kept
-            dq *= g.dq_max / peak
-        return dq
+        q = np.asarray(q, float)
+        err = np.asarray(dx_des, float) + g.k_x * (np.asarray(x_des, float) - self.robot.fk_ee(q))
+        J_full = self.robot.jacobian_ee(q)
+        pull = g.k_q * (np.asarray(q_des, float) - q)
+        lo = self.robot.q_min + g.limit_margin
+        hi = self.robot.q_max - g.limit_margin
+        locked = np.zeros(self.robot.nq, dtype=bool)
+        for _ in range(self.robot.nq):
+            J = J_full * ~locked
+            J_pinv = damped_pinv(J, g.sigma_min, g.lambda_max)
+            task = J_pinv @ err
+            null = (np.eye(self.robot.nq) - J_pinv @ J) @ (pull * ~locked)
+            dq = _bounded_sum(task, null, g.dq_max)
+            q_next = q + dq * g.cycle_s
+            crossing = ~locked & (((q_next > hi) & (dq > 0)) | ((q_next < lo) & (dq < 0)))
+            if not crossing.any():
+                return dq
+            locked |= crossing
+        return np.zeros(self.robot.nq)
 
     def step(self, q: np.ndarray, x_des: np.ndarray, dx_des: np.ndarray, q_des: np.ndarray,
              dt: float | None = None) -> np.ndarray:
@@ -97,3 +112,20 @@ class HierarchicalController:
                 f"target {np.round(x_target, 3).tolist()} m not reached (residual {err * 1000:.1f} mm)"
             )
         return q
+
+
+def _bounded_sum(task: np.ndarray, null: np.ndarray, dq_max: float) -> np.ndarray:
+    """task + α null with the largest α ∈ [0, 1] keeping every |component| ≤ dq_max;
+    if the task alone exceeds the bound, the task is scaled down (direction kept)."""
+    peak = np.max(np.abs(task))
+    if peak >= dq_max:
+        return task * (dq_max / peak)
+    total = task + null
+    if np.max(np.abs(total)) <= dq_max:
+        return total
+    # Per joint, the largest α with |task_i + α null_i| ≤ dq_max (task_i is within the bound).
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(null > 0, (dq_max - task) / null, np.inf)
+        down = np.where(null < 0, (-dq_max - task) / null, np.inf)
+    alpha = float(np.clip(min(up.min(), down.min()), 0.0, 1.0))
+    return task + alpha * null

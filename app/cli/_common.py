@@ -51,3 +51,16 @@ def write_text_atomic(path: Path, text: str) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def check_output_path(text: str | None, what: str) -> Path | None:
+    """Fail early (before a long run) if an output file's folder does not exist."""
+    if text is None:
+        return None
+    path = Path(text)
+    directory = path.parent if str(path.parent) else Path(".")
+    if not directory.is_dir():
+        raise ArgumentValueError(f"{what} {path}: folder {directory} does not exist")
+    if path.is_dir():
+        raise ArgumentValueError(f"{what} {path} is a folder, not a file")
+    return path

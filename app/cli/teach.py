@@ -1,0 +1,43 @@
+"""``flexirob teach SCENE --out SESSION [--seed N]``: the virtual tutor teaches a scene headless."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from flexirob_core.scene import load_scene, scene_path
+from flexirob_core.session import save_session
+
+from ._common import ArgumentValueError, check_output_path, parse_int
+
+
+def resolve_scene(text: str):
+    """A scene by name (A, B, C, D, D*) or by path to a TOML file."""
+    p = Path(text)
+    if p.suffix == ".toml" or p.exists():
+        return load_scene(p)
+    return load_scene(scene_path(text))
+
+
+def run(args) -> int:
+    from flexirob_core.pipeline import teach
+
+    if args.out is None:
+        raise ArgumentValueError("--out SESSION is required")
+    out = check_output_path(args.out, "--out")
+    seed = parse_int("--seed", args.seed, 0) or 0
+    scene = resolve_scene(args.scene)
+    say = (lambda m: None) if args.quiet else (lambda m: print(f"teach: {m}", file=sys.stderr, flush=True))
+    session = teach(scene, seed=seed, progress=say)
+    save_session(session, out)
+    counts = " + ".join(f"{a.name} {len(a)}" for a in session.areas)
+    print(f"taught scene {scene.name}: {counts} samples, {len(session.events)} events → {out}")
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("teach", help="the virtual tutor teaches a scene (headless)")
+    p.add_argument("scene", help="scene name (A, B, C, D, D*) or path to a scene .toml")
+    p.add_argument("--out", default=None, help="SESSION file to write")
+    p.add_argument("--seed", default=None, help="random seed (integer >= 0)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=run)
