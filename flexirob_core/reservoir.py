@@ -63,7 +63,9 @@ choice, not part of the exported parameters.
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -177,8 +179,11 @@ class ReservoirLearner(Learner):
     n_in = 3
     n_out = 7
 
-    def __init__(self, config: ReservoirConfig | None = None, *, backend: str = "auto", **overrides) -> None:
+    def __init__(self, config: ReservoirConfig | None = None, *, backend: str = "auto",
+                 overlap_epochs: bool | None = None, **overrides) -> None:
         self.backend = _resolve_backend(backend)
+        # evaluate epoch e in a second thread during epoch e + 1's adapting sweep (numba only)
+        self.overlap_epochs = (os.cpu_count() or 1) >= 2 if overlap_epochs is None else bool(overlap_epochs)
         cfg = config or ReservoirConfig()
         if overrides:
             try:
@@ -236,7 +241,11 @@ class ReservoirLearner(Learner):
 
     def _run_kernel(self, drive: np.ndarray, target: np.ndarray | None) -> np.ndarray:
         """Run the compiled kernel from the current state (self._y, self._q_fb) and keep its end state."""
-        c = self.config
+        self._own_arrays()
+        out, self._y, self._q_fb = self._kernel(drive, target, self.w_out, self.gain, self.bias, self._y, self._q_fb)
+        return out
+
+    def _own_arrays(self) -> None:
         # The kernel updates w_out, gain and bias in place: make sure they are the learner's own
         # contiguous float64 arrays (a no-op unless someone assigned another array).
         for name in ("w_out", "gain", "bias"):
@@ -244,17 +253,24 @@ class ReservoirLearner(Learner):
             if not (isinstance(arr, np.ndarray) and arr.dtype == np.float64 and arr.flags.c_contiguous
                     and arr.flags.writeable):
                 setattr(self, name, np.array(arr, dtype=np.float64, order="C"))
+
+    def _kernel(self, drive, target, w_out, gain, bias, y=None, q_fb=None):
+        """One compiled sweep over ``drive`` with explicit weights and start state (default: reset).
+
+        Adapts ``w_out``, ``gain``, ``bias`` in place if ``target`` is given; touches nothing of
+        self otherwise, so it can run in a thread beside another sweep. Returns (q̂, y, q_fb).
+        """
+        c = self.config
         adapt = target is not None
         tgt = np.ascontiguousarray(target, dtype=np.float64) if adapt else np.zeros((0, self.n_out))
-        y = np.array(self._y, dtype=np.float64)
-        q_fb = np.array(self._q_fb, dtype=np.float64)
+        y = np.zeros(c.n_reservoir) if y is None else np.array(y, dtype=np.float64)
+        q_fb = np.zeros(self.n_out) if q_fb is None else np.array(q_fb, dtype=np.float64)
         out = np.empty((len(drive), self.n_out))
         indptr, indices, data = self._w_res_parts
         _sweep_kernel(np.ascontiguousarray(drive, dtype=np.float64), tgt, adapt, adapt and c.teacher_forcing,
-                      c.cycles, indptr, indices, data, self._w_fb_t, self.w_out, self.gain, self.bias, y, q_fb,
+                      c.cycles, indptr, indices, data, self._w_fb_t, w_out, gain, bias, y, q_fb,
                       c.eta_bpdc, c.eta_ip, 2.0 + 1.0 / c.mu, 1.0 / c.mu, out)
-        self._y, self._q_fb = y, q_fb
-        return out
+        return out, y, q_fb
 
     def _sweep_numpy(self, u: np.ndarray, target: np.ndarray | None) -> np.ndarray:
         """The numpy reference of :meth:`_sweep`."""
@@ -337,18 +353,43 @@ class ReservoirLearner(Learner):
         mse = mse_rad = float("inf")
         converged = False
         epoch = 0
+        # With the compiled kernel (it releases the GIL) the evaluation sweep of epoch e runs on a
+        # snapshot of the weights in a second thread while the main thread already runs the
+        # adapting sweep of epoch e + 1; if epoch e stops the fit, the snapshot is put back. The
+        # arithmetic is the same as one sweep after the other, so are the results (bit for bit).
+        overlap = self.backend == "numba" and self.overlap_epochs
+        pool = ThreadPoolExecutor(1, thread_name_prefix="reservoir-eval") if overlap else None
+        order_rng = np.random.default_rng([c.seed, 1])
+
+        def adapting_sweep() -> None:
+            if c.shuffle:
+                idx = order_rng.permutation(len(u))
+                self._sweep(u[idx], qn[idx])
+            else:
+                self._sweep(u, qn)
+
         try:
             with np.errstate(over="ignore"):  # exp overflow saturates the logistic to 0, harmless
-                order_rng = np.random.default_rng([c.seed, 1])
+                adapting_sweep()
                 for epoch in range(1, c.max_epochs + 1):
-                    if c.shuffle:
-                        idx = order_rng.permutation(len(u))
-                        self._sweep(u[idx], qn[idx])
+                    snapshot = None
+                    if overlap and epoch < c.max_epochs:
+                        self._own_arrays()
+                        snapshot = (self.w_out.copy(), self.gain.copy(), self.bias.copy())
+                        drive = u @ self.w_inp.T  # as in _sweep
+                        evaluation = pool.submit(self._kernel, drive, None, *snapshot)
+                        try:
+                            adapting_sweep()  # epoch + 1, on the live arrays
+                        finally:
+                            q_eval = evaluation.result()[0]
                     else:
-                        self._sweep(u, qn)
-                    err = self._sweep(u, None) - qn
+                        q_eval = self._sweep(u, None)
+                    err = q_eval - qn
                     mse = float(np.mean(np.sum(err * err, axis=1)))
                     mse_rad = float(np.mean(err * err * scale2))
+                    stop = mse < c.mse_threshold or not np.isfinite(mse) or epoch == c.max_epochs
+                    if stop and snapshot is not None:  # undo the look-ahead sweep of epoch + 1
+                        self.w_out, self.gain, self.bias = snapshot
                     if not np.isfinite(mse):
                         raise LearnerError(f"training diverged at epoch {epoch} (MSE is not finite)")
                     history.append(mse)
@@ -357,9 +398,14 @@ class ReservoirLearner(Learner):
                     if mse < c.mse_threshold:
                         converged = True
                         break
+                    if snapshot is None and epoch < c.max_epochs:
+                        adapting_sweep()  # epoch + 1
         except TrainingCancelled:
             self._fitted = False
             raise
+        finally:
+            if pool is not None:
+                pool.shutdown(wait=True)
         self._fitted = True
         self.reset()
         self.result = FitResult(epoch, mse, mse_rad, converged, time.perf_counter() - t0, len(x), tuple(history))

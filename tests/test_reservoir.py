@@ -202,3 +202,24 @@ def test_backend_choice():
     config, arrays = ReservoirLearner(n_reservoir=10).export_params()
     assert "backend" not in config["config"]  # a run-time choice, not a parameter
     assert ReservoirLearner.import_params(config, arrays, backend="numpy").backend == "numpy"
+
+
+def test_overlapped_evaluation_is_bit_identical_to_sequential_epochs(data):
+    """Evaluating epoch e in a thread during epoch e + 1's adapting sweep changes no bit, also when
+    epoch e is the last one (the look-ahead sweep is undone)."""
+    x, q, _ = data
+    x, q = x[::3], q[::3]
+    probe = ReservoirLearner(n_reservoir=60, seed=1, max_epochs=6, mse_threshold=0.0, overlap_epochs=False)
+    hist = probe.fit(x, q).mse_history
+    assert hist[3] < min(hist[:3])
+    for opts in ({"max_epochs": 3, "mse_threshold": 0.0}, {"mse_threshold": hist[3] * (1 + 1e-9)}):
+        runs = []
+        for overlap in (False, True):
+            net = ReservoirLearner(n_reservoir=60, seed=1, overlap_epochs=overlap, **opts)
+            seen = []
+            result = net.fit(x, q, lambda p: seen.append((p.epoch, p.mse)))
+            runs.append((net.export_params()[1], result.mse_history, seen, result.epochs))
+        (a0, h0, s0, e0), (a1, h1, s1, e1) = runs
+        assert e0 == e1 == (3 if "max_epochs" in opts else 4) and h0 == h1 and s0 == s1
+        for k in a0:
+            assert np.array_equal(a0[k], a1[k]), (opts, k)
