@@ -1,0 +1,36 @@
+"""``flexirob serve [--scene A] [--host 127.0.0.1] [--port 8080] [--sessions DIR]``: the browser tool."""
+from __future__ import annotations
+
+import signal
+
+from ._common import ArgumentValueError, parse_int
+
+
+def run(args) -> int:
+    from app.server import serve
+
+    port = parse_int("--port", args.port, 1)
+    tablet_port = parse_int("--tablet-port", args.tablet_port, 1)
+    if port > 65535 or (tablet_port is not None and tablet_port > 65535):
+        raise ArgumentValueError("ports must be <= 65535")
+    max_epochs = parse_int("--max-epochs", args.max_epochs, 1)
+    # SIGTERM (e.g. from a test fixture or systemd) ends like Ctrl-C: autosave, clean journal.
+    signal.signal(signal.SIGTERM, _interrupt)
+    return serve(scene=args.scene, host=args.host, port=port, tablet_port=tablet_port, sessions=args.sessions,
+                 max_epochs=max_epochs, learner=args.learner)
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("serve", help="start the browser teaching tool (3D view + tablet page)")
+    p.add_argument("--scene", default="A", help="scene to start in: A, B, C, D, D* (default A)")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
+    p.add_argument("--port", default="8080", help="port of the 3D view (default 8080)")
+    p.add_argument("--tablet-port", default=None, help="port of the tablet page (default: --port + 1)")
+    p.add_argument("--sessions", default="sessions", help="folder for autosave and crash recovery (default sessions/)")
+    p.add_argument("--learner", default="reservoir", help="learner to train (default reservoir)")
+    p.add_argument("--max-epochs", default=None, help="cap on training epochs (default: the learner's own)")
+    p.set_defaults(func=run)

@@ -1,0 +1,44 @@
+"""Session panel: export to a download, import by upload (validated), recent messages."""
+from __future__ import annotations
+
+from flexirob_core.errors import FlexirobError
+
+
+class SessionPanel:
+    def __init__(self, server, app, view) -> None:
+        self.app = app
+        gui = server.gui
+        with gui.add_folder("Session"):
+            self.export = gui.add_button("Export session")
+            self.upload = gui.add_upload_button("Import session", mime_type="*/*")
+            self.log = gui.add_markdown("")
+
+        @self.export.on_click
+        def _(event) -> None:
+            try:
+                name, data = app.export_bytes()
+            except FlexirobError as exc:
+                event.client.add_notification("Export failed", str(exc), color="red")
+                return
+            event.client.send_file_download(name, data, save_immediately=True)
+            app.say(f"exported {name} ({len(data)} bytes)")
+
+        @self.upload.on_upload
+        def _(event) -> None:
+            f = self.upload.value
+            try:
+                session = app.import_bytes(f.name, f.content)
+            except FlexirobError as exc:
+                event.client.add_notification("Import failed — nothing was changed", str(exc), color="red",
+                                              with_close_button=True)
+                app.say(f"import of {f.name} refused: {exc}")
+                return
+            event.client.add_notification("Session imported", f"{f.name}: {len(session.areas)} areas, "
+                                          f"{session.sample_count} samples", color="green", auto_close_seconds=4.0)
+        self._text = None
+
+    def refresh(self, status: dict) -> None:
+        text = "  \n".join(f"· {m}" for m in status["messages"][-5:])
+        if text != self._text:
+            self._text = text
+            self.log.content = text

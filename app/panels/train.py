@@ -1,0 +1,51 @@
+"""Train panel: start the background worker, progress bar, live MSE plot, cancel."""
+from __future__ import annotations
+
+import numpy as np
+import viser.uplot as uplot
+
+from . import run_command
+
+
+class TrainPanel:
+    def __init__(self, server, app, view) -> None:
+        self.app = app
+        self.server = server
+        gui = server.gui
+        with gui.add_folder("Train"):
+            self.start = gui.add_button("Train network")
+            self.cancel = gui.add_button("Cancel training", color="red", disabled=True)
+            self.progress = gui.add_progress_bar(0.0, animated=False)
+            self.text = gui.add_markdown("Not trained yet.")
+            self.plot = gui.add_uplot(
+                data=(np.zeros(1), np.zeros(1)),
+                series=(uplot.Series(label="epoch"), uplot.Series(label="MSE (normalised)", stroke="#e74c3c", width=2)),
+                title="MSE per epoch", aspect=1.6)
+        self.start.on_click(lambda e: run_command(e, app.start_training))
+        self.cancel.on_click(lambda e: run_command(e, app.cancel_training))
+        self._n = -1
+        self._text = None
+
+    def refresh(self, status: dict) -> None:
+        t = status["training"]
+        running = t["state"] == "running"
+        self.cancel.disabled = not running
+        self.start.disabled = running
+        hist = self.app.training.history
+        if len(hist) != self._n:
+            self._n = len(hist)
+            if hist:
+                self.plot.data = (np.arange(1, len(hist) + 1, dtype=float), np.asarray(hist, float))
+            self.progress.value = 100.0 * t["epoch"] / t["max_epochs"] if t["max_epochs"] else 0.0
+        if t["state"] == "done":
+            self.progress.value = 100.0
+        if running:
+            mse = "–" if t["mse"] is None else f"{t['mse']:.3f}"
+            text = f"**Training** on {t['samples']} samples: epoch {t['epoch']}/{t['max_epochs'] or '…'}, MSE {mse}"
+        elif t["message"]:
+            text = t["message"]
+        else:
+            text = "**Trained network loaded.**" if status["trained"] else "Not trained yet."
+        if text != self._text:
+            self._text = text
+            self.text.content = text

@@ -1,0 +1,284 @@
+"""The 3D view: the work cell drawn with viser, refreshed by a render loop at ~30 Hz.
+
+Static per scene: table, obstacles (grey; red while colliding), training and interpolation
+areas (translucent boxes), drawing planes. Per frame: the robot (``ViserUrdf.update_cfg``),
+red overlays on colliding links (the URDF's collision geometry, shown per link), the drag
+handles (transform controls that sit on their link unless a tab drags them), force arrows,
+recorded samples coloured by area, planned and executed trajectories, waypoints.
+"""
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import viser
+import viser.transforms as vtf
+from viser.extras import ViserUrdf
+
+from flexirob_core.robot_model import LWR_SPEC
+
+from .teaching_app import DragRefused, TeachingApp
+
+AREA_COLORS = [(52, 152, 219), (46, 204, 113), (155, 89, 182), (241, 196, 15), (230, 126, 34)]
+INTERP_COLOR = (149, 165, 166)
+OBSTACLE_COLOR = (120, 120, 130)
+RED = (230, 40, 40)
+HANDLE_SCALE = 0.18
+
+
+def _obstacle_node(server: viser.ViserServer, name: str, obstacle, color, opacity=None):
+    wxyz = vtf.SO3.from_matrix(obstacle.rotation()).wxyz
+    if obstacle.shape == "box":
+        return server.scene.add_box(name, color=color, dimensions=tuple(obstacle.size), wxyz=wxyz,
+                                    position=tuple(obstacle.position), opacity=opacity)
+    if obstacle.shape == "cylinder":
+        r, length = obstacle.size
+        return server.scene.add_cylinder(name, radius=r, height=length, color=color, wxyz=wxyz,
+                                         position=tuple(obstacle.position), opacity=opacity)
+    return server.scene.add_icosphere(name, radius=obstacle.size[0], color=color, position=tuple(obstacle.position),
+                                      opacity=opacity)
+
+
+class SceneView:
+    """See the module docstring. ``rate_hz`` = render loop rate."""
+
+    def __init__(self, server: viser.ViserServer, app: TeachingApp, rate_hz: float = 30.0) -> None:
+        self.server = server
+        self.app = app
+        self.rate_hz = rate_hz
+        self.frame_times: list[float] = []  # wall times of recent frames (for the status line)
+        self._stop = threading.Event()
+        self._scene_id = None
+        self._sample_version = None
+        self._traj_key = None
+        self._wp_key = None
+        self._obstacle_nodes: dict[str, object] = {}
+        self._obstacle_red: dict[str, bool] = {}
+        self._link_red: dict[str, bool] = {}
+        server.scene.set_up_direction("+z")
+        server.scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1, position=(0.3, 0.0, 0.001),
+                              cell_color=(200, 200, 200), section_color=(170, 170, 170))
+        self.robot = ViserUrdf(server, LWR_SPEC.urdf, root_node_name="/robot")
+        # Red collision geometry, one mesh per link, visible only while that link collides.
+        self.robot_red = ViserUrdf(server, LWR_SPEC.urdf, root_node_name="/robot_hit", load_meshes=False,
+                                   load_collision_meshes=True, collision_mesh_color_override=(0.9, 0.15, 0.15, 0.85))
+        cscene = self.robot_red._urdf.collision_scene
+        parents = cscene.graph.transforms.parents
+        self._red_meshes: dict[str, list] = {}
+        for (geom, _), handle in zip(cscene.geometry.items(), self.robot_red._meshes):
+            self._red_meshes.setdefault(parents[geom], []).append(handle)
+            handle.visible = False
+        self.handles = {}
+        for name, color in (("hand", (230, 126, 34)), ("elbow", (52, 152, 219))):
+            h = server.scene.add_transform_controls(f"/handles/{name}", scale=HANDLE_SCALE, disable_rotations=True,
+                                                    depth_test=False, line_width=3.0)
+            server.scene.add_icosphere(f"/handles/{name}/ball", radius=0.025, color=color)
+            self._wire_handle(name, h)
+            self.handles[name] = h
+        self.arrows = {n: server.scene.add_arrows(f"/forces/{n}", points=np.zeros((1, 2, 3)), colors=(255, 60, 60),
+                                                  shaft_radius=0.006, head_radius=0.015, head_length=0.03,
+                                                  visible=False) for n in self.handles}
+        self.targets = {n: server.scene.add_icosphere(f"/targets/{n}", radius=0.015, color=(255, 60, 60),
+                                                      opacity=0.6, visible=False) for n in self.handles}
+        self.waypoint_gizmo = server.scene.add_transform_controls("/waypoint_gizmo", scale=0.12, disable_rotations=True,
+                                                                  depth_test=False, visible=False)
+        server.scene.add_icosphere("/waypoint_gizmo/ball", radius=0.015, color=(241, 196, 15))
+
+    # ------------------------------------------------------------------------------------------
+    def _wire_handle(self, name: str, h) -> None:
+        app = self.app
+
+        @h.on_drag_start
+        def _(event: viser.TransformControlsEvent) -> None:
+            try:
+                app.drag_start(event.client_id, name)
+            except DragRefused as exc:
+                if event.client is not None:
+                    event.client.add_notification("Robot busy", str(exc), color="yellow", auto_close_seconds=4.0)
+
+        @h.on_update
+        def _(event: viser.TransformControlsEvent) -> None:
+            if event.client_id is not None:
+                app.drag_to(event.client_id, name, np.asarray(h.position, float))
+
+        @h.on_drag_end
+        def _(event: viser.TransformControlsEvent) -> None:
+            app.drag_end(event.client_id, name)
+
+    # ------------------------------------------------------------------------------------------
+    def _draw_scene(self) -> None:
+        """(Re)draw what belongs to the scene: table, obstacles, areas, drawing planes."""
+        s, server = self.app.scene, self.server
+        for node in self._obstacle_nodes.values():
+            node.remove()
+        self._obstacle_nodes, self._obstacle_red = {}, {}
+        for o in s.collision_objects:
+            color = (190, 170, 140) if o is s.table else OBSTACLE_COLOR
+            self._obstacle_nodes[o.name] = _obstacle_node(server, f"/scene/obstacles/{o.name}", o, color)
+            self._obstacle_red[o.name] = False
+        self._base_colors = {o.name: ((190, 170, 140) if o is s.table else OBSTACLE_COLOR) for o in s.collision_objects}
+        server.scene.remove_by_name("/scene/areas") if hasattr(server.scene, "remove_by_name") else None
+        for i, (name, a) in enumerate(s.training_areas.items()):
+            server.scene.add_box(f"/scene/areas/{name}", color=AREA_COLORS[i % len(AREA_COLORS)],
+                                 dimensions=tuple(a.size), position=tuple(a.center), opacity=0.18, cast_shadow=False,
+                                 receive_shadow=False)
+            server.scene.add_label(f"/scene/areas/{name}/label", f"{name} area", position=(0, 0, a.size[2] / 2 + 0.03))
+        ia = s.interpolation
+        server.scene.add_box("/scene/areas/interpolation", color=INTERP_COLOR, dimensions=tuple(ia.size),
+                             position=tuple(ia.center), opacity=0.12, cast_shadow=False, receive_shadow=False)
+        for name, plane in self.app.planes.items():
+            c = plane.corners()
+            segs = np.stack([c, np.roll(c, -1, axis=0)], axis=1)
+            server.scene.add_line_segments(f"/scene/planes/{name}", segs, colors=(243, 156, 18), thickness=3.0,
+                                           thickness_units="screen", visible=(name == "vertical"))
+        self._sample_version = None
+        self._traj_key = None
+        self._wp_key = None
+        self.waypoint_gizmo.position = tuple(ia.center)
+
+    def show_plane(self, name: str) -> None:
+        for n in self.app.planes:
+            self.server.scene.add_line_segments(
+                f"/scene/planes/{n}", np.stack([self.app.planes[n].corners(), np.roll(self.app.planes[n].corners(), -1, 0)], 1),
+                colors=(243, 156, 18), thickness=3.0, thickness_units="screen", visible=(n == name))
+
+    # ------------------------------------------------------------------------------------------
+    def start(self) -> "SceneView":
+        threading.Thread(target=self._loop, name="flexirob-render", daemon=True).start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def _loop(self) -> None:
+        period = 1.0 / self.rate_hz
+        next_t = time.perf_counter()
+        while not self._stop.is_set():
+            try:
+                self.render()
+            except Exception as exc:  # keep rendering; report once per kind
+                self.app.say(f"render error: {type(exc).__name__}: {exc}")
+                time.sleep(0.5)
+            now = time.perf_counter()
+            self.frame_times.append(now)
+            del self.frame_times[:-60]
+            next_t = max(next_t + period, now)
+            time.sleep(max(0.0, next_t - now))
+
+    @property
+    def fps(self) -> float:
+        ft = self.frame_times
+        return (len(ft) - 1) / (ft[-1] - ft[0]) if len(ft) > 1 and ft[-1] > ft[0] else 0.0
+
+    def render(self) -> None:
+        app = self.app
+        if self._scene_id is not app.cell:
+            self._scene_id = app.cell
+            self._draw_scene()
+        snap = app.snapshot()
+        with self.server.atomic():
+            self.robot.update_cfg(snap.q)
+            self.robot_red.update_cfg(snap.q)
+            for link, meshes in self._red_meshes.items():
+                red = link in snap.colliding_links
+                if self._link_red.get(link) != red:
+                    self._link_red[link] = red
+                    for m in meshes:
+                        m.visible = red
+            for name, red in self._obstacle_red.items():
+                now_red = name in snap.colliding_obstacles
+                if now_red != red:
+                    self._obstacle_red[name] = now_red
+                    self._obstacle_nodes[name].color = RED if now_red else self._base_colors[name]
+            for name, h in self.handles.items():
+                p = snap.handles[name]
+                if not app.is_dragging(name):
+                    if np.linalg.norm(np.asarray(h.position) - p) > 1e-4:
+                        h.position = tuple(p)
+                f = snap.forces[name]
+                mag = float(np.linalg.norm(f))
+                arrow = self.arrows[name]
+                if mag > 0.5:
+                    tip = p + f * (0.25 / 60.0)  # 60 N ↔ 25 cm
+                    arrow.points = np.array([[p, tip]], dtype=np.float32)
+                    arrow.visible = True
+                elif arrow.visible:
+                    arrow.visible = False
+                tgt = snap.targets[name]
+                self.targets[name].visible = tgt is not None
+                if tgt is not None:
+                    self.targets[name].position = tuple(tgt)
+            self._draw_samples(snap)
+            self._draw_trajectories()
+            self._draw_waypoints()
+
+    def _draw_samples(self, snap) -> None:
+        key = (snap.version, tuple(snap.area_sizes), snap.recording, snap.recording_count)
+        if key == self._sample_version:
+            return
+        self._sample_version = key
+        done, open_x = self.app.samples()
+        names = list(self.app.scene.training_areas)
+        pts, cols = [np.zeros((0, 3))], [np.zeros((0, 3), np.uint8)]
+        for i, (name, x) in enumerate(done):
+            k = names.index(name) if name in names else i
+            pts.append(x)
+            cols.append(np.tile(np.array(AREA_COLORS[k % len(AREA_COLORS)], np.uint8), (len(x), 1)))
+        if open_x is not None:
+            pts.append(open_x)
+            cols.append(np.tile(np.array((231, 76, 60), np.uint8), (len(open_x), 1)))
+        P = np.concatenate(pts).astype(np.float32)
+        C = np.concatenate(cols)
+        if len(P) == 0:
+            P, C = np.zeros((1, 3), np.float32), np.zeros((1, 3), np.uint8)
+        self.server.scene.add_point_cloud("/samples", P, C, point_size=0.008, point_shape="circle",
+                                          visible=len(done) > 0 or open_x is not None)
+
+    def _draw_trajectories(self) -> None:
+        app = self.app
+        with app.lock:
+            recs = list(app.trajectories)
+            cur = app.current_trajectory
+            n_exec = len(app.executor.result.x_actual) if (cur is not None and app.executor and app.executor.result) else -1
+            key = (tuple(id(r) for r in recs), tuple(r.result is not None for r in recs), n_exec // 5)
+            if key == self._traj_key:
+                return
+            self._traj_key = key
+            if not recs:
+                self.server.scene.add_line_segments("/trajectories/planned", np.zeros((1, 2, 3)), (0, 0, 0), visible=False)
+                self.server.scene.add_line_segments("/trajectories/executed", np.zeros((1, 2, 3)), (0, 0, 0), visible=False)
+                return
+            last = recs[-1]
+            planned = last.planned
+            if last is cur and app.executor is not None and app.executor.result is not None:
+                executed = np.array(app.executor.result.x_actual)
+            elif last.result is not None:
+                executed = np.array(last.result.x_actual)
+            else:
+                executed = np.zeros((0, 3))
+            collided = last.result is not None and last.result.collided
+        segs = np.stack([planned[:-1], planned[1:]], axis=1)
+        self.server.scene.add_line_segments("/trajectories/planned", segs, colors=(52, 73, 94), thickness=3.0,
+                                            thickness_units="screen")
+        if len(executed) >= 2:
+            segs = np.stack([executed[:-1], executed[1:]], axis=1)
+            self.server.scene.add_line_segments("/trajectories/executed", segs,
+                                                colors=RED if collided else (39, 174, 96), thickness=5.0,
+                                                thickness_units="screen")
+        else:
+            self.server.scene.add_line_segments("/trajectories/executed", np.zeros((1, 2, 3)), (0, 0, 0), visible=False)
+
+    def _draw_waypoints(self) -> None:
+        wps = list(self.app.waypoints)
+        key = tuple(tuple(np.round(w, 4)) for w in wps)
+        if key == self._wp_key:
+            return
+        self._wp_key = key
+        if wps:
+            self.server.scene.add_point_cloud("/waypoints", np.array(wps, np.float32),
+                                              np.tile(np.array((241, 196, 15), np.uint8), (len(wps), 1)),
+                                              point_size=0.03, point_shape="circle")
+        else:
+            self.server.scene.add_point_cloud("/waypoints", np.zeros((1, 3), np.float32), np.zeros((1, 3), np.uint8),
+                                              visible=False)

@@ -1,0 +1,123 @@
+"""``flexirob serve``: the viser 3D view with its panels, and the tablet endpoint beside it.
+
+:func:`serve` builds one :class:`~app.teaching_app.TeachingApp`, the :class:`~app.scene_view.SceneView`
+render loop, the GUI panels (refreshed at ~5 Hz), and the Starlette tablet server on the next
+port, prints both URLs and runs until interrupted.
+"""
+from __future__ import annotations
+
+import socket
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import viser
+
+from flexirob_core.errors import FlexirobError
+
+from .panels.execute import ExecutePanel
+from .panels.session import SessionPanel
+from .panels.teach import TeachPanel
+from .panels.train import TrainPanel
+from .scene_view import SceneView
+from .tablet import TabletServer
+from .teaching_app import TeachingApp
+
+HOME_CAMERA = dict(position=(-0.9, -1.2, 1.1), look_at=(0.35, 0.0, 0.3))
+
+
+class ServeError(FlexirobError):
+    """The server could not start."""
+
+
+def _port_free(host: str, port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind((host, port))
+        except OSError:
+            return False
+    return True
+
+
+def _url_host(host: str) -> str:
+    return socket.gethostname() if host in ("0.0.0.0", "") else host
+
+
+@dataclass
+class Running:
+    app: TeachingApp
+    server: viser.ViserServer
+    view: SceneView
+    tablet: TabletServer
+    url: str
+    tablet_url: str
+
+    def stop(self) -> None:
+        self.view.stop()
+        self.tablet.stop()
+        self.app.close()
+        self.server.stop()
+
+
+def start(scene: str = "A", host: str = "127.0.0.1", port: int = 8080, tablet_port: int | None = None,
+          sessions: str | Path = "sessions", max_epochs: int | None = None, learner: str = "reservoir",
+          render_hz: float = 30.0) -> Running:
+    tablet_port = port + 1 if tablet_port is None else tablet_port
+    for p, what in ((port, "--port"), (tablet_port, "--tablet-port")):
+        if not _port_free(host, p):
+            raise ServeError(f"{what} {p}: port {p} on {host} is in use")
+    app = TeachingApp(scene, sessions_dir=sessions, learner=learner, max_epochs=max_epochs)
+    server = viser.ViserServer(host=host, port=port, label="flexirob", verbose=False)
+    server.gui.configure_theme(control_layout="collapsible", control_width="large", dark_mode=False,
+                               show_logo=False)
+    view = SceneView(server, app, rate_hz=render_hz)
+    tablet_url = f"http://{_url_host(host)}:{tablet_port}/"
+    panels = [TeachPanel(server, app, view), TrainPanel(server, app, view),
+              ExecutePanel(server, app, view, tablet_url), SessionPanel(server, app, view)]
+    perf = server.gui.add_markdown("")
+
+    @server.on_client_connect
+    def _(client: viser.ClientHandle) -> None:
+        client.camera.position = HOME_CAMERA["position"]
+        client.camera.look_at = HOME_CAMERA["look_at"]
+
+    @server.on_client_disconnect
+    def _(client: viser.ClientHandle) -> None:
+        app.client_left(client.client_id)
+
+    def gui_loop() -> None:
+        while True:
+            try:
+                status = app.status()
+                for p in panels:
+                    p.refresh(status)
+                perf.content = (f"<small>render {view.fps:.0f} Hz · simulation ×{app.sim_rate:.2f} real time · "
+                                f"{len(server.get_clients())} tab(s)</small>")
+            except Exception as exc:  # never let the GUI loop die
+                print(f"flexirob serve: GUI refresh error: {type(exc).__name__}: {exc}", file=sys.stderr)
+            time.sleep(0.2)
+
+    app.extra_status = lambda: {"render_hz": view.fps, "clients": len(server.get_clients())}
+    app.start()
+    view.start()
+    threading.Thread(target=gui_loop, name="flexirob-gui", daemon=True).start()
+    tablet = TabletServer(app, host, tablet_port).start()
+    return Running(app, server, view, tablet, f"http://{_url_host(host)}:{port}/", tablet_url)
+
+
+def serve(**kwargs) -> int:
+    running = start(**kwargs)
+    print(f"flexirob serve: 3D view   {running.url}", flush=True)
+    print(f"flexirob serve: tablet    {running.tablet_url}", flush=True)
+    print(f"flexirob serve: status    {running.tablet_url}api/status", flush=True)
+    print("flexirob serve: ready (Ctrl-C to stop)", flush=True)
+    try:
+        while True:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        running.stop()
+    return 0
