@@ -1,0 +1,116 @@
+"""Integration: the virtual tutor teaches through the physics, then train → evaluate → reproduce.
+
+One scene is taught once per module (≈ 10 s) and shared by the tests.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from app.cli import main
+from flexirob_core import pipeline
+from flexirob_core.posture import constraint_satisfied
+from flexirob_core.robot_model import RobotModel
+from flexirob_core.scene import load_scene, scene_path
+from flexirob_core.session import load_session, save_session
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def taught_b():
+    return pipeline.teach("B", seed=0)
+
+
+def test_tutor_records_every_area_through_the_interaction_modes(taught_b):
+    scene = load_scene(scene_path("B"))
+    assert [a.name for a in taught_b.areas] == list(scene.training_areas)
+    for area in taught_b.areas:
+        assert 150 <= len(area) <= 300, (area.name, len(area))
+    modes = [(e.from_mode, e.to_mode) for e in taught_b.events if e.kind == "mode"]
+    per_area = [("holding", "gravity_compensation"), ("gravity_compensation", "impedance"), ("impedance", "holding")]
+    assert modes == per_area * len(taught_b.areas)
+
+
+def test_recorded_data_comes_out_of_the_physics_and_keeps_the_taught_posture(taught_b):
+    robot = RobotModel.lwr()
+    scene = load_scene(scene_path("B"))
+    for area in taught_b.areas:
+        # x is the forward kinematics of the measured q, and the hand was pushed (forces ≠ 0)
+        fk = np.array([robot.fk_ee(q) for q in area.q])
+        assert np.abs(fk - area.x).max() < 1e-9
+        assert np.median(np.linalg.norm(area.force, axis=1)) > 1.0
+        # the helix covers the area: the data's extent is most of the area box
+        box = scene.area(area.name)
+        assert np.all(area.x.max(0) - area.x.min(0) > 0.6 * (box.max - box.min))
+        ok = [constraint_satisfied(robot, q, box.constraint) for q in area.q]
+        assert np.mean(ok) > 0.95, (area.name, np.mean(ok))
+
+
+def test_train_and_evaluate_keep_the_task_and_the_taught_posture(taught_b, tmp_path):
+    session = taught_b
+    _, fit = pipeline.train(session, "esn-ridge", seed=0)
+    result = pipeline.evaluate(session, seed=0)
+    areas = result["areas"]
+    assert list(areas) == ["left", "right", "interpolation"] or set(areas) == {"left", "right", "interpolation"}
+    assert [areas[a]["trajectories"] for a in ("left", "interpolation", "right")] == [25, 50, 25]
+    for name, a in areas.items():
+        assert a["error_mm_mean"] < 2.0, (name, a)
+    # B constrains: the untaught baseline collides, the taught robot far less
+    assert sum(a["baseline_collisions"] for a in areas.values()) >= 25
+    assert sum(a["collisions"] for a in areas.values()) < sum(a["baseline_collisions"] for a in areas.values())
+    # the session carries it all through a file
+    path = tmp_path / "b.session"
+    save_session(session, path)
+    back = load_session(path)
+    assert back.evaluation["areas"] == json.loads(json.dumps(areas))
+    assert pipeline.trained_learner(back).predict(session.areas[0].x[:5]) == pytest.approx(
+        pipeline.trained_learner(session).predict(session.areas[0].x[:5]))
+
+
+def test_cli_teach_and_evaluate(tmp_path, capsys):
+    out = tmp_path / "c.session"
+    assert main(["teach", "C", "--out", str(out), "--quiet"]) == 0
+    assert "taught scene C" in capsys.readouterr().out
+    session = load_session(out)
+    pipeline.train(session, "esn-ridge")
+    save_session(session, out)
+    report = tmp_path / "eval.json"
+    assert main(["evaluate", str(out), "--json", str(report)]) == 0
+    text = capsys.readouterr().out
+    assert "interpolation" in text and "baseline" in text
+    data = json.loads(report.read_text())
+    assert data["scene"] == "C" and len(data["points"]) == 2
+    assert load_session(out).evaluation is not None  # stored in the session
+
+
+def test_cli_bad_inputs_are_one_line(tmp_path, capsys):
+    assert main(["evaluate", str(tmp_path / "missing.session")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "missing.session" in err[0]
+    assert main(["reproduce", "--setups", "A,Q"]) == 1
+    assert "unknown setup 'Q'" in capsys.readouterr().err
+    assert main(["reproduce", "--learners", "nope"]) == 1
+    assert "unknown learner 'nope'" in capsys.readouterr().err
+    assert main(["teach", "A", "--out", str(tmp_path / "no" / "dir.session")]) == 1
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_cli_reproduce_json_contract(tmp_path, capsys):
+    report = tmp_path / "t2.json"
+    figures = tmp_path / "figs"
+    code = main(["reproduce", "--setups", "D", "--learners", "esn-ridge", "--workers", "1",
+                 "--json", str(report), "--figures", str(figures)])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "Table II" in out and "paper" in out and "ours" in out
+    data = json.loads(report.read_text())
+    d = data["D"]
+    assert len(d["points"]) == 2 and all(p > 100 for p in d["points"])
+    assert {"epochs", "mse", "areas"} <= set(d)
+    for name in ("left", "right", "interpolation"):
+        a = d["areas"][name]
+        assert {"error_mm_mean", "error_mm_std", "collisions", "trajectories", "baseline_collisions"} <= set(a)
+    assert (figures / "setup_D.png").stat().st_size > 10_000
