@@ -151,7 +151,7 @@ def _load_builtin_learners() -> None:
     # Imported lazily so that importing the interface does not import every learner.
     import importlib
 
-    for module in ("reservoir", "esn_ridge"):
+    for module in ("reservoir", "esn_ridge", "issgpr", "lwpr", "xcsf_learner"):
         try:
             importlib.import_module(f"{__package__}.{module}")
         except ModuleNotFoundError as exc:  # a learner module not written yet
