@@ -25,7 +25,7 @@ from .scene_view import SceneView
 from .tablet import TabletServer
 from .teaching_app import TeachingApp
 
-HOME_CAMERA = dict(position=(-0.9, -1.2, 1.1), look_at=(0.35, 0.0, 0.3))
+HOME_CAMERA = dict(position=(-0.9, -1.2, 1.1), look_at=(0.35, 0.0, 0.3), fov=0.8)  # fov: vertical, rad
 
 
 class ServeError(FlexirobError):
@@ -82,6 +82,7 @@ def start(scene: str = "A", host: str = "127.0.0.1", port: int = 8080, tablet_po
     def _(client: viser.ClientHandle) -> None:
         client.camera.position = HOME_CAMERA["position"]
         client.camera.look_at = HOME_CAMERA["look_at"]
+        client.camera.fov = HOME_CAMERA["fov"]
 
     @server.on_client_disconnect
     def _(client: viser.ClientHandle) -> None:
@@ -99,7 +100,16 @@ def start(scene: str = "A", host: str = "127.0.0.1", port: int = 8080, tablet_po
                 print(f"flexirob serve: GUI refresh error: {type(exc).__name__}: {exc}", file=sys.stderr)
             time.sleep(0.2)
 
-    app.extra_status = lambda: {"render_hz": view.fps, "clients": len(server.get_clients())}
+    def extra_status() -> dict:
+        cams = {}
+        for cid, c in server.get_clients().items():
+            cam = c.camera
+            cams[str(cid)] = {"position": list(map(float, cam.position)), "look_at": list(map(float, cam.look_at)),
+                              "up": list(map(float, cam.up_direction)), "fov": float(cam.fov),
+                              "aspect": float(cam.aspect)}
+        return {"render_hz": view.fps, "clients": len(cams), "cameras": cams}
+
+    app.extra_status = extra_status
     app.start()
     view.start()
     threading.Thread(target=gui_loop, name="flexirob-gui", daemon=True).start()

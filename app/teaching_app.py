@@ -616,6 +616,7 @@ class TeachingApp:
                 "planes": {n: {"width": p.width, "height": p.height} for n, p in self.planes.items()},
                 "sim_rate": self.sim_rate,
                 "messages": self.messages[-8:],
+                "mode_history": [e.to_mode for e in self.cell.recorder.events if e.kind == "mode"][-12:],
                 **self.extra_status(),
             })
 
