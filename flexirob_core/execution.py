@@ -137,11 +137,14 @@ class Executor:
         if t >= path.duration + self.settle_s:
             self._finish(True, "trajectory finished")
             return
-        # Then command the next cycle: target at its end, posture from the network.
+        # Then command the next cycle. The feedback compares the command with the target at
+        # the same instant (now); the feedforward is the path's mean velocity over the cycle
+        # (midpoint rule), so the command lands on x_des(t + cycle) without a one-cycle lead.
         self._q_cmd = self._q_cmd + self._dq_cmd * (s.t - self._tc)
-        x_des, dx_des = path.sample(t + self._cycle)
-        q_des = np.asarray(self.posture(x_des), float)
-        dq = self.controller.velocity(self._q_cmd, x_des, dx_des, q_des)
+        _, dx_mid = path.sample(t + 0.5 * self._cycle)
+        x_next, _ = path.sample(t + self._cycle)
+        q_des = np.asarray(self.posture(x_next), float)
+        dq = self.controller.velocity(self._q_cmd, x_now_des, dx_mid, q_des)
         q_next = robot.clip_to_limits(self._q_cmd + dq * self._cycle, self.controller.gains.limit_margin)
         self._dq_cmd = (q_next - self._q_cmd) / self._cycle
         self._tc = s.t
