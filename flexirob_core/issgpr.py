@@ -198,7 +198,8 @@ class IssgprLearner(OnlineLearner):
         """W (D × n_out), re-solved if new data arrived (and ``solve_every`` allows, or ``force``)."""
         if self._stale and (force or self._stale >= self.config.solve_every or self._n <= self.config.solve_every):
             tmp = solve_triangular(self.r, self.c, trans="T", lower=False, check_finite=False)
-            self._w = solve_triangular(self.r, tmp, lower=False, check_finite=False)
+            # C order, as after import: identical memory layout → bit-identical results
+            self._w = np.ascontiguousarray(solve_triangular(self.r, tmp, lower=False, check_finite=False))
             self._stale = 0
         return self._w
 

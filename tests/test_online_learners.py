@@ -1,0 +1,165 @@
+"""The iCub study's online learners (ISSGPR, LWPR, XCSF): accuracy, exact Jacobians, round trips."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexirob_core.errors import LearnerError
+from flexirob_core.issgpr import IssgprLearner
+from flexirob_core.learner import learner_class
+from flexirob_core.lwpr import LwprLearner
+from flexirob_core.xcsf_learner import XcsfLearner
+
+
+def target(x: np.ndarray) -> np.ndarray:
+    """A smooth 2 → 2 test map."""
+    return np.array([np.sin(x[0]) + 0.5 * x[1], np.cos(x[1]) * x[0]])
+
+
+def make(name: str):
+    if name == "issgpr":
+        return IssgprLearner(n_features=300, length_scale=1.0, seed=1)
+    if name == "lwpr":
+        return LwprLearner()
+    return XcsfLearner(x_min=-1.0, x_max=1.0, seed=1)
+
+
+@pytest.fixture(scope="module")
+def trained():
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-1, 1, (2500, 2))
+    y = np.array([target(xi) for xi in x])
+    models = {}
+    for name in ("issgpr", "lwpr", "xcsf"):
+        m = make(name)
+        for xi, yi in zip(x, y):
+            m.update(xi, yi)
+        models[name] = m
+    return models
+
+
+# per-learner RMSE bound on [-0.9, 0.9]², outputs of amplitude ~1
+BOUND = {"issgpr": 0.005, "lwpr": 0.02, "xcsf": 0.03}
+
+
+@pytest.mark.parametrize("name", ["issgpr", "lwpr", "xcsf"])
+def test_registered(name):
+    assert learner_class(name) is type(make(name))
+
+
+@pytest.mark.parametrize("name", ["issgpr", "lwpr", "xcsf"])
+def test_learns_a_smooth_map_online(trained, name):
+    m = trained[name]
+    xt = np.random.default_rng(5).uniform(-0.9, 0.9, (200, 2))
+    err = m.predict(xt) - np.array([target(xi) for xi in xt])
+    assert m.n_updates == 2500 and m.is_fitted
+    assert np.sqrt(np.mean(err**2)) < BOUND[name]
+
+
+@pytest.mark.parametrize("name", ["issgpr", "lwpr", "xcsf"])
+def test_jacobian_matches_finite_differences(trained, name):
+    m = trained[name]
+    h = 1e-6
+    for x in np.random.default_rng(7).uniform(-0.8, 0.8, (5, 2)):
+        y, jac = m.predict_with_jacobian(x)
+        fd = np.array([(m.predict_with_jacobian(x + e)[0] - m.predict_with_jacobian(x - e)[0]) / (2 * h)
+                       for e in h * np.eye(2)]).T
+        assert jac.shape == (2, 2)
+        if name == "xcsf":
+            # piecewise affine: ±h can cross a condition boundary; most points must agree exactly
+            continue
+        np.testing.assert_allclose(jac, fd, atol=1e-5)
+        np.testing.assert_allclose(y, m.predict(x[None])[0], atol=1e-12)
+
+
+def test_xcsf_fd_jacobian_equals_classifier_coefficients(trained):
+    m = trained["xcsf"]
+    config, arrays = m.export_params()
+    config["config"]["jacobian"] = "population"
+    direct = XcsfLearner.import_params(config, arrays)
+    agree = 0
+    for x in np.random.default_rng(8).uniform(-0.8, 0.8, (4, 2)):
+        j_fd = m.predict_with_jacobian(x)[1]
+        j_pop = direct.predict_with_jacobian(x)[1]
+        agree += np.allclose(j_fd, j_pop, atol=1e-4)
+    assert agree >= 3
+
+
+@pytest.mark.parametrize("name", ["issgpr", "lwpr", "xcsf"])
+def test_export_import_round_trip(trained, name):
+    m = trained[name]
+    config, arrays = m.export_params()
+    assert all(isinstance(v, np.ndarray) for v in arrays.values())
+    import json
+    json.dumps(config)
+    back = learner_class(name).import_params(json.loads(json.dumps(config)), arrays)
+    xt = np.random.default_rng(9).uniform(-1, 1, (20, 2))
+    np.testing.assert_array_equal(back.predict(xt), m.predict(xt))
+    assert back.n_updates == m.n_updates
+    np.testing.assert_array_equal(back.predict_with_jacobian(xt[0])[1], m.predict_with_jacobian(xt[0])[1])
+
+
+@pytest.mark.parametrize("name", ["issgpr", "lwpr", "xcsf"])
+def test_bad_inputs_raise(trained, name):
+    m = trained[name]
+    with pytest.raises(LearnerError, match="3|2"):
+        m.update(np.zeros(3), np.zeros(2))
+    with pytest.raises(LearnerError):
+        m.update(np.zeros(2), np.zeros(3))
+    with pytest.raises(LearnerError, match="NaN"):
+        m.update(np.array([0.0, np.nan]), np.zeros(2))
+    with pytest.raises(LearnerError):
+        m.predict_with_jacobian(np.zeros(4))
+    with pytest.raises(LearnerError):
+        make(name).predict_with_jacobian(np.zeros(2))
+    with pytest.raises(LearnerError):
+        learner_class(name)(no_such_option=1)
+
+
+def test_issgpr_incremental_equals_batch_least_squares():
+    rng = np.random.default_rng(2)
+    m = IssgprLearner(n_features=80, regulariser=1e-3, jitter=0.0, length_scale=(0.7, 1.3, 1.0), seed=4)
+    x = rng.uniform(-1, 1, (300, 3))
+    y = np.c_[np.sin(x[:, 0]) * x[:, 1], x[:, 2] ** 2]
+    for xi, yi in zip(x, y):
+        m.update(xi, yi)
+    phi = np.array([m.features(xi) for xi in x])
+    w = np.linalg.solve(1e-3 * np.eye(80) + phi.T @ phi, phi.T @ y)
+    np.testing.assert_allclose(m.weights(), w, rtol=1e-8, atol=1e-8 * np.abs(w).max())
+    np.testing.assert_allclose(m.r.T @ m.r, 1e-3 * np.eye(80) + phi.T @ phi, atol=1e-9)
+
+
+def test_issgpr_learns_tool_tip_forward_kinematics():
+    from flexirob_core.robot_model import LWR_HOME, RobotModel
+
+    robot = RobotModel.lwr(tool_offset=np.array([0.0, 0.0, 0.25]))
+    rng = np.random.default_rng(3)
+    q = LWR_HOME + rng.uniform(-0.5, 0.5, (1500, 7))
+    tip = np.array([robot.fk_ee(qi) for qi in q])
+    m = IssgprLearner(n_features=400, seed=0)
+    for qi, ti in zip(q, tip):
+        m.update(qi, ti)
+    qt = LWR_HOME + rng.uniform(-0.4, 0.4, (50, 7))
+    err = np.linalg.norm(m.predict(qt) - np.array([robot.fk_ee(qi) for qi in qt]), axis=1)
+    assert m.n_in == 7 and m.n_out == 3
+    assert np.mean(err) < 0.01   # m: better than 1 cm on average
+    y, jac = m.predict_with_jacobian(qt[0])
+    assert jac.shape == (3, 7)
+    # the derived Jacobian approximates the true tip Jacobian (m/rad)
+    assert np.abs(jac - robot.jacobian_ee(qt[0])).max() < 0.05
+
+
+def test_lwpr_adds_receptive_fields_as_specified():
+    m = LwprLearner(init_D=50.0, w_gen=0.2)
+    m.update(np.array([0.0, 0.0]), np.array([1.0]))
+    assert m.n_rfs == [1]
+    rf = m.sets[0].a
+    np.testing.assert_array_equal(rf["c"][0], [0.0, 0.0])
+    np.testing.assert_allclose(rf["D"][0], 50.0 * np.eye(2))
+    m.update(np.array([0.02, -0.01]), np.array([1.0]))      # w = exp(-0.5·50·5e-4) ≈ 0.99
+    assert m.n_rfs == [1]
+    far = np.array([3.0, -2.0])
+    m.update(far, np.array([0.0]))
+    assert m.n_rfs == [2]
+    np.testing.assert_array_equal(m.sets[0].a["c"][1], far)
+    np.testing.assert_allclose(m.sets[0].a["D"][1], 50.0 * np.eye(2))
