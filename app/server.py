@@ -63,7 +63,7 @@ class Running:
 
 def start(scene: str = "A", host: str = "127.0.0.1", port: int = 8080, tablet_port: int | None = None,
           sessions: str | Path = "sessions", max_epochs: int | None = None, learner: str = "reservoir",
-          render_hz: float = 30.0) -> Running:
+          render_hz: float = 30.0, light: bool = False) -> Running:
     tablet_port = port + 1 if tablet_port is None else tablet_port
     for p, what in ((port, "--port"), (tablet_port, "--tablet-port")):
         if not _port_free(host, p):
@@ -72,6 +72,10 @@ def start(scene: str = "A", host: str = "127.0.0.1", port: int = 8080, tablet_po
     server = viser.ViserServer(host=host, port=port, label="flexirob", verbose=False)
     server.gui.configure_theme(control_layout="collapsible", control_width="large", dark_mode=False,
                                show_logo=False)
+    if light:
+        # Cheaper frames for software WebGL and small tablets: no shadow maps, no environment map.
+        server.scene.configure_default_lights(enabled=True, cast_shadow=False)
+        server.scene.configure_environment_map(None)
     view = SceneView(server, app, rate_hz=render_hz)
     tablet_url = f"http://{_url_host(host)}:{tablet_port}/"
     panels = [TeachPanel(server, app, view), TrainPanel(server, app, view),

@@ -17,7 +17,7 @@ def run(args) -> int:
     # SIGTERM (e.g. from a test fixture or systemd) ends like Ctrl-C: autosave, clean journal.
     signal.signal(signal.SIGTERM, _interrupt)
     return serve(scene=args.scene, host=args.host, port=port, tablet_port=tablet_port, sessions=args.sessions,
-                 max_epochs=max_epochs, learner=args.learner)
+                 max_epochs=max_epochs, learner=args.learner, light=args.light)
 
 
 def _interrupt(signum, frame) -> None:
@@ -33,4 +33,6 @@ def register(subparsers) -> None:
     p.add_argument("--sessions", default="sessions", help="folder for autosave and crash recovery (default sessions/)")
     p.add_argument("--learner", default="reservoir", help="learner to train (default reservoir)")
     p.add_argument("--max-epochs", default=None, help="cap on training epochs (default: the learner's own)")
+    p.add_argument("--light", action="store_true",
+                   help="cheaper rendering (no shadows, no environment light) for software WebGL or slow tablets")
     p.set_defaults(func=run)

@@ -1,0 +1,168 @@
+"""Helpers of the browser tests: start ``flexirob serve`` on free ports, poll its status, launch
+Debian's Chromium through Playwright, project 3D points to page pixels from the camera the
+server set, and drag transform-control handles with the mouse."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+ARTIFACTS = ROOT / "test-artifacts"
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+                  "--disable-sync", "--no-first-run", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+VIEW_QUERY = ""  # e.g. "?fixedDpr=0.5" (viser: render the 3D canvas at lower resolution)
+HANDLE_SCALE = 0.18  # app.scene_view.HANDLE_SCALE
+
+
+def free_port_pair() -> int:
+    """A port p such that p and p + 1 are free on 127.0.0.1."""
+    for _ in range(50):
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            p = s.getsockname()[1]
+        if p < 65000:
+            try:
+                with socket.socket() as s2:
+                    s2.bind(("127.0.0.1", p + 1))
+                return p
+            except OSError:
+                continue
+    raise RuntimeError("no free port pair")
+
+
+class ServerProcess:
+    def __init__(self, sessions: Path, max_epochs: int = 40, scene: str = "A", extra: tuple[str, ...] = ()) -> None:
+        self.port = free_port_pair()
+        self.url = f"http://127.0.0.1:{self.port}/"
+        self.tablet_url = f"http://127.0.0.1:{self.port + 1}/"
+        self.log = open(sessions.parent / f"serve-{self.port}.log", "w")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "app", "serve", "--scene", scene, "--port", str(self.port),
+             "--sessions", str(sessions), "--max-epochs", str(max_epochs), *extra],
+            cwd=ROOT, stdout=self.log, stderr=subprocess.STDOUT)
+        deadline = time.monotonic() + 60
+        while True:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"flexirob serve exited with {self.proc.returncode}; see {self.log.name}")
+            try:
+                self.status()
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    self.stop()
+                    raise RuntimeError("flexirob serve did not become ready within 60 s")
+                time.sleep(0.2)
+
+    def status(self) -> dict:
+        with urllib.request.urlopen(self.tablet_url + "api/status", timeout=5) as r:
+            return json.load(r)
+
+    def wait_for(self, predicate, timeout: float, what: str, interval: float = 0.1) -> dict:
+        deadline = time.monotonic() + timeout
+        while True:
+            s = self.status()
+            if predicate(s):
+                return s
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}; last status: "
+                                     f"mode={s['mode']} samples={s['sample_count']} areas={s['areas']} "
+                                     f"training={s['training']} messages={s['messages']}")
+            time.sleep(interval)
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(15)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.log.close()
+
+
+def project(status: dict, client: str, point, width: int, height: int) -> tuple[float, float]:
+    """Pixel (x, y) in the 3D canvas of a world point, from the camera the server reports."""
+    cam = status["cameras"][client]
+    pos, look, up = (np.asarray(cam[k], float) for k in ("position", "look_at", "up"))
+    f = look - pos
+    f /= np.linalg.norm(f)
+    r = np.cross(f, up)
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    d = np.asarray(point, float) - pos
+    xc, yc, zc = d @ r, d @ u, d @ f
+    t = np.tan(cam["fov"] / 2.0)
+    return (xc / (zc * t * width / height) + 1) / 2 * width, (1 - yc / (zc * t)) / 2 * height
+
+
+def canvas_size(page) -> tuple[int, int]:
+    """CSS size of viser's 3D canvas (the largest canvas on the page)."""
+    return tuple(page.evaluate(
+        "() => { const c = [...document.querySelectorAll('canvas')].sort((a, b) => b.clientWidth * b.clientHeight"
+        " - a.clientWidth * a.clientHeight)[0]; return [c.clientWidth, c.clientHeight]; }"))
+
+
+def newest_client(status: dict) -> str:
+    return max(status["cameras"], key=int)
+
+
+def handle_grip(server: ServerProcess, page, client: str, handle: str, axis: int) -> tuple[tuple[float, float], np.ndarray]:
+    """Pixel of the cone of the handle's ``axis`` arrow, and the handle's world position."""
+    s = server.status()
+    w, h = canvas_size(page)
+    p = np.asarray(s[handle], float)
+    grip = p + 0.85 * HANDLE_SCALE * np.eye(3)[axis]
+    return project(s, client, grip, w, h), p
+
+
+def drag_handle(server: ServerProcess, page, client: str, handle: str, axis: int, offsets_m, step_s: float = 0.05,
+                release: bool = True) -> None:
+    """Grab the handle's axis arrow and move the mouse through the given offsets (m along the axis)."""
+    (gx, gy), p = handle_grip(server, page, client, handle, axis)
+    s = server.status()
+    w, h = canvas_size(page)
+    ax = np.eye(3)[axis]
+    page.mouse.move(gx, gy)
+    time.sleep(0.1)
+    page.mouse.down()
+    grip = p + 0.85 * HANDLE_SCALE * ax
+    for off in offsets_m:
+        x, y = project(s, client, grip + off * ax, w, h)
+        page.mouse.move(x, y, steps=2)
+        time.sleep(step_s)
+    if release:
+        page.mouse.up()
+
+
+def launch(playwright):
+    return playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
+
+
+def open_viewer(browser, server: ServerProcess, previous: set[str] | None = None, query: str = VIEW_QUERY):
+    """A page on the 3D view, once the server sees its client; returns (page, client id)."""
+    page = browser.new_page(viewport={"width": 1280, "height": 860}, accept_downloads=True)
+    before = set(server.status()["cameras"]) if previous is None else previous
+    page.goto(server.url + query)
+    s = server.wait_for(lambda s: set(s["cameras"]) - before, 30, "the page's viser client to connect")
+    client = max(set(s["cameras"]) - before, key=int)
+    page.wait_for_selector("canvas", timeout=30_000)
+    time.sleep(2.5)  # the scene arrives and the first frames render
+    return page, client
+
+
+def not_blank(png_path: Path) -> float:
+    """Standard deviation of the screenshot's pixel values (0 = a blank image)."""
+    from PIL import Image
+
+    im = np.asarray(Image.open(png_path).convert("L"), float)
+    return float(im.std())

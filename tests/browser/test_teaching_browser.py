@@ -1,0 +1,230 @@
+"""The browser teaching tool in a real headless Chromium (SPEC §12).
+
+One ``flexirob serve`` for the module, driven through the page like a person would: the tests
+run in file order and build on each other (load → drag → refuse a second tab → teach → train →
+draw → execute → tablet page → export/import → bad upload). Screenshots of the key states go
+to ``test-artifacts/``; the teach → train → execute state also refreshes ``docs/screenshot.png``.
+"""
+from __future__ import annotations
+
+import shutil
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from .helpers import (ARTIFACTS, ROOT, ServerProcess, canvas_size, drag_handle, handle_grip, launch, not_blank,
+                      open_viewer, project)
+
+pytestmark = pytest.mark.browser
+sync_api = pytest.importorskip("playwright.sync_api")
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    # --light: no shadow maps / environment light; software WebGL renders ~50 fps instead of ~3.
+    srv = ServerProcess(tmp_path_factory.mktemp("serve") / "sessions", max_epochs=40, extra=("--light",))
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_api.sync_playwright() as p:
+        b = launch(p)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def viewer(browser, server):
+    page, client = open_viewer(browser, server)
+    yield page, client
+    page.close()
+
+
+def shot(page, name: str):
+    ARTIFACTS.mkdir(exist_ok=True)
+    path = ARTIFACTS / f"{name}.png"
+    page.screenshot(path=str(path))
+    return path
+
+
+def test_page_loads_and_3d_view_is_not_blank(viewer, server):
+    page, client = viewer
+    path = shot(page, "01_loaded")
+    assert not_blank(path) > 10.0
+    # The 3D canvas itself shows something (not one flat colour).
+    w, h = canvas_size(page)
+    canvas_png = ARTIFACTS / "01_canvas.png"
+    page.screenshot(path=str(canvas_png), clip={"x": 0, "y": 0, "width": w, "height": h})
+    assert not_blank(canvas_png) > 10.0
+    s = server.status()
+    assert s["mode"] == "holding" and s["scene"] == "A"
+    assert page.get_by_text("Mode: holding").count() >= 1
+
+
+def test_mouse_drag_on_hand_moves_robot_into_gravity_compensation(viewer, server):
+    page, client = viewer
+    before = np.array(server.status()["hand"])
+    n_modes = len(server.status()["mode_history"])
+    drag_handle(server, page, client, "hand", axis=2, offsets_m=np.linspace(0.0, 0.10, 12), step_s=0.03,
+                release=False)
+    s = server.wait_for(lambda s: "gravity_compensation" in s["mode_history"][n_modes:], 5,
+                        "gravity compensation while dragging")
+    assert s["drag_owner"] == int(client)
+    shot(page, "02_dragging")
+    page.mouse.up()
+    s = server.wait_for(lambda s: s["drag_owner"] is None, 5, "the drag to end")
+    moved = np.linalg.norm(np.array(s["hand"]) - before)
+    assert moved > 0.02, f"the hand moved only {moved * 1000:.1f} mm"
+    assert s["hand"][2] > before[2]
+
+
+def test_second_tab_drag_is_refused_with_a_message(viewer, browser, server):
+    page, client = viewer
+    other, other_client = open_viewer(browser, server, previous=set(server.status()["cameras"]))
+    try:
+        drag_handle(server, page, client, "hand", axis=2, offsets_m=np.linspace(0.0, 0.03, 4), release=False)
+        server.wait_for(lambda s: s["drag_owner"] == int(client), 5, "the first tab to own the drag")
+        drag_handle(server, other, other_client, "elbow", axis=2, offsets_m=np.linspace(0.0, 0.05, 4), release=False)
+        other.get_by_text("another browser tab is moving the robot").wait_for(timeout=5000)
+        assert server.status()["drag_owner"] == int(client)
+        shot(other, "03_second_tab_refused")
+        other.mouse.up()
+        page.mouse.up()
+        server.wait_for(lambda s: s["drag_owner"] is None, 5, "both drags to end")
+    finally:
+        other.close()
+
+
+def _wiggle_until_recording(server, page, client) -> None:
+    """Let go and keep still until impedance mode starts (recording)."""
+    s = server.status()
+    if s["mode"] == "holding":  # nudge it into gravity compensation first
+        drag_handle(server, page, client, "hand", axis=1, offsets_m=np.linspace(0.0, 0.06, 8), release=True)
+    server.wait_for(lambda s: s["mode"] == "impedance", 8, "impedance (recording) after the arm keeps still")
+
+
+def test_teach_train_draw_execute_through_the_ui(viewer, server):
+    page, client = viewer
+    _wiggle_until_recording(server, page, client)
+    # Wiggle the hand around inside the area: along y, then along x.
+    offs = 0.07 * np.sin(np.linspace(0, 4 * np.pi, 50))
+    drag_handle(server, page, client, "hand", axis=1, offsets_m=offs, step_s=0.04)
+    time.sleep(0.3)
+    drag_handle(server, page, client, "hand", axis=0, offsets_m=offs, step_s=0.04)
+    s = server.wait_for(lambda s: s["mode"] == "impedance" and s["sample_count"] >= 15, 5, "samples to be recorded")
+    shot(page, "04_recording")
+    n = s["sample_count"]
+    page.get_by_role("button", name="Finish area").click()
+    s = server.wait_for(lambda s: s["mode"] == "holding" and len(s["areas"]) == 1, 5, "the area to be finished")
+    assert s["areas"][0]["samples"] >= n
+
+    page.get_by_role("button", name="Train network").click()
+    server.wait_for(lambda s: s["training"]["state"] == "running", 10, "training to start")
+    # The simulation stays live during training: a drag still moves the robot.
+    before = np.array(server.status()["hand"])
+    drag_handle(server, page, client, "hand", axis=2, offsets_m=np.linspace(0, 0.05, 6), release=False)
+    server.wait_for(lambda s: np.linalg.norm(np.array(s["hand"]) - before) > 0.01, 5, "the arm to move while training")
+    page.mouse.up()
+    server.wait_for(lambda s: s["training"]["epoch"] >= 2, 60, "training progress")
+    shot(page, "05_training")
+    s = server.wait_for(lambda s: s["training"]["state"] == "done", 120, "training to finish")
+    assert s["trained"] and s["training"]["epoch"] >= 1
+    # The drag during training started a new area (gravity compensation, then still → recording):
+    # drop it, so that the robot is holding and can execute.
+    if s["mode"] == "gravity_compensation":
+        s = server.wait_for(lambda s: s["mode"] == "impedance", 8, "the arm to settle")
+    if s["mode"] == "impedance":
+        page.get_by_role("button", name="Discard last area").click()
+    s = server.wait_for(lambda s: s["mode"] == "holding", 10, "holding after training")
+    assert len(s["areas"]) == 1
+
+    # Draw in the tablet page embedded in the side panel, then send it.
+    frame = page.frame_locator("iframe[title='drawing pad']")
+    pad = frame.locator("#pad")
+    pad.scroll_into_view_if_needed()
+    box = pad.bounding_box()
+    assert box is not None
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(cx - 0.15 * box["width"], cy)
+    page.mouse.down()
+    for k in range(1, 21):
+        a = k / 20
+        page.mouse.move(cx - 0.15 * box["width"] + 0.3 * box["width"] * a,
+                        cy + 0.2 * box["height"] * np.sin(np.pi * a))
+    page.mouse.up()
+    n_traj = len(server.status()["trajectories"])
+    frame.locator("#send").click()
+    s = server.wait_for(lambda s: len(s["trajectories"]) > n_traj, 5, "the stroke to arrive")
+    assert s["trajectories"][-1]["label"].startswith("stroke")
+    server.wait_for(lambda s: s["executing"], 5, "execution to start")
+    time.sleep(0.5)
+    shot(page, "06_executing")
+    s = server.wait_for(lambda s: s["trajectories"][-1]["done"], 60, "the stroke to be executed")
+    last = s["trajectories"][-1]
+    assert last["error_mean_mm"] is not None
+    page.locator("text=Trajectories with a collision").first.wait_for(timeout=5000)
+    path = shot(page, "07_executed")
+    shutil.copy(path, ROOT / "docs" / "screenshot.png")
+
+
+def test_stroke_drawn_on_the_tablet_page_is_executed(browser, server):
+    page = browser.new_page(viewport={"width": 1024, "height": 700})
+    try:
+        page.goto(server.tablet_url)
+        page.locator("#mode[data-mode]").wait_for(timeout=10_000)
+        box = page.locator("#pad").bounding_box()
+        cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+        page.mouse.move(cx + 0.1 * box["width"], cy - 0.05 * box["height"])
+        page.mouse.down()
+        for k in range(1, 16):
+            page.mouse.move(cx + 0.1 * box["width"] - 0.2 * box["width"] * k / 15, cy - 0.05 * box["height"])
+        page.mouse.up()
+        shot(page, "08_tablet_drawn")
+        n_traj = len(server.status()["trajectories"])
+        page.locator("#send").click()
+        page.locator("#msg.ok").wait_for(timeout=5000)
+        s = server.wait_for(lambda s: len(s["trajectories"]) > n_traj and s["trajectories"][-1]["done"], 60,
+                            "the tablet stroke to be executed")
+        assert s["trajectories"][-1]["error_mean_mm"] is not None
+        shot(page, "09_tablet_sent")
+    finally:
+        page.close()
+
+
+def test_export_then_import_round_trips(viewer, server, tmp_path):
+    page, client = viewer
+    before = server.status()
+    with page.expect_download(timeout=15_000) as dl:
+        page.get_by_role("button", name="Export session").click()
+    path = tmp_path / dl.value.suggested_filename
+    dl.value.save_as(path)
+    assert path.stat().st_size > 1000
+    # Change something (discard the area), then import the export: everything comes back.
+    page.get_by_role("button", name="Discard last area").click()
+    server.wait_for(lambda s: len(s["areas"]) == 0, 5, "the area to be discarded")
+    with page.expect_file_chooser(timeout=10_000) as fc:
+        page.get_by_role("button", name="Import session").click()
+    fc.value.set_files(str(path))
+    page.get_by_text("Session imported").wait_for(timeout=15_000)
+    s = server.wait_for(lambda s: len(s["areas"]) == 1, 10, "the imported areas")
+    assert s["areas"] == before["areas"]
+    assert s["trained"]
+    shot(page, "10_imported")
+
+
+def test_bad_upload_shows_an_error_and_changes_nothing(viewer, server, tmp_path):
+    page, client = viewer
+    before = server.status()
+    bad = tmp_path / "broken.flexirob"
+    bad.write_bytes(b"PK\x03\x04 this is not a session file" * 10)
+    with page.expect_file_chooser(timeout=10_000) as fc:
+        page.get_by_role("button", name="Import session").click()
+    fc.value.set_files(str(bad))
+    page.get_by_text("Import failed").first.wait_for(timeout=10_000)
+    shot(page, "11_bad_upload")
+    s = server.status()
+    assert s["areas"] == before["areas"] and s["trained"] == before["trained"] and s["scene"] == before["scene"]
