@@ -15,10 +15,10 @@ and the GP posterior mean becomes regularised least squares in feature space::
 
 λ is the noise variance σ_n² (output units², e.g. m²). Each sample costs one rank-one Cholesky
 update R ← chol(RᵀR + φφᵀ) — O(D²), done by a numba-compiled Givens sweep — plus the O(D·n_out)
-update of c. The weights are solved lazily: only when a prediction is asked for after new data
-(``solve_every = 1``: every prediction is exact), or at most every ``solve_every`` updates
-(larger values trade staleness of the weights for time in a control loop that predicts every
-cycle).
+update of c. The weights come from two triangular solves (numba, single-threaded, O(D²)),
+lazily: only when a prediction is asked for after new data (``solve_every = 1``: every
+prediction is exact), or at most every ``solve_every`` updates (larger values trade staleness
+of the weights for time in a control loop that predicts every cycle).
 
 The Jacobian is derived analytically (no finite differences)::
 
@@ -41,7 +41,6 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-from scipy.linalg import solve_triangular
 
 from .errors import LearnerError
 from .learner import register_learner
@@ -69,6 +68,33 @@ def _cholupdate(r: np.ndarray, v: np.ndarray) -> None:
             rkj = (r[k, j] + s * v[j]) / c
             v[j] = c * v[j] - s * rkj
             r[k, j] = rkj
+
+
+@numba.njit(cache=True)
+def _solve_normal(r: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """W = (RᵀR)⁻¹ c by forward (Rᵀ t = c) and back (R W = t) substitution. O(D² n_out).
+
+    Single-threaded on purpose: a threaded BLAS solve of this size slows down tenfold when the
+    cores are shared (measured: 1.4 ms with one thread, 21 ms with two busy ones). Both sweeps
+    walk rows of the C-ordered R, which are contiguous.
+    """
+    n, m = c.shape
+    t = c.copy()
+    for k in range(n):                       # Rᵀ t = c, column-oriented (axpy) form
+        for j in range(m):
+            t[k, j] /= r[k, k]
+        for i in range(k + 1, n):
+            rki = r[k, i]
+            for j in range(m):
+                t[i, j] -= rki * t[k, j]
+    w = np.empty_like(t)
+    for k in range(n - 1, -1, -1):           # R w = t, row-oriented (dot) form
+        for j in range(m):
+            acc = t[k, j]
+            for i in range(k + 1, n):
+                acc -= r[k, i] * w[i, j]
+            w[k, j] = acc / r[k, k]
+    return w
 
 
 @dataclass(frozen=True)
@@ -197,9 +223,7 @@ class IssgprLearner(OnlineLearner):
     def weights(self, force: bool = False) -> np.ndarray:
         """W (D × n_out), re-solved if new data arrived (and ``solve_every`` allows, or ``force``)."""
         if self._stale and (force or self._stale >= self.config.solve_every or self._n <= self.config.solve_every):
-            tmp = solve_triangular(self.r, self.c, trans="T", lower=False, check_finite=False)
-            # C order, as after import: identical memory layout → bit-identical results
-            self._w = np.ascontiguousarray(solve_triangular(self.r, tmp, lower=False, check_finite=False))
+            self._w = _solve_normal(self.r, self.c)
             self._stale = 0
         return self._w
 
