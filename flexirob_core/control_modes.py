@@ -6,7 +6,7 @@ Each mode maps the measured joint state to the joint torque τ (N·m) commanded 
   freely; the light damping stops it drifting forever.
 - :class:`ImpedanceMode` — Cartesian spring-damper at the end-effector around x₀ plus a
   null-space joint spring around the posture q₀ where the arm stopped:
-  τ = Jᵀ (K_x (x₀ − x) − D_x ẋ) + Nᵀ M (k_n (q₀ − q) − d_n q̇) + g(q), with the dynamically
+  τ = Jᵀ (K_x (x₀ − x) − D_x ẋ) + Nᵀ (K_n (q₀ − q) − D_n q̇) + g(q), with the dynamically
   consistent null-space projector Nᵀ = I − Jᵀ J̄ᵀ, J̄ = M⁻¹ Jᵀ (J M⁻¹ Jᵀ)⁻¹. Soft at the hand
   (the tutor moves it locally), stiff in the null space (the taught elbow posture is kept).
 
@@ -52,8 +52,11 @@ class GravityCompensation(ControlMode):
 class ImpedanceMode(ControlMode):
     """Cartesian impedance at the end-effector with null-space posture stiffness (module docstring).
 
-    x0 (m) and q0 (rad) are the set points; k_x in N/m, d_x in N·s/m; the null-space gains
-    are mass-scaled: k_null in 1/s², d_null in 1/s.
+    x0 (m) and q0 (rad) are the set points; k_x in N/m, d_x in N·s/m. The null-space joint
+    stiffness is K_i = max(k_null M_ii, k_null_floor) (k_null in 1/s², the floor in N·m/rad)
+    with critical damping D_i = 2 ζ √(K_i M_ii): mass scaling alone would leave the light wrist
+    joints so soft that a hand push turns the wrist (80° over one helix) instead of the arm
+    keeping its posture; the floor keeps them held, and K_i M_ii⁻¹ dt² stays ≪ 1 (stable).
     """
 
     x0: np.ndarray
@@ -61,7 +64,8 @@ class ImpedanceMode(ControlMode):
     k_x: float = 250.0
     d_x: float = 30.0
     k_null: float = 400.0
-    d_null: float = 40.0
+    k_null_floor: float = 40.0
+    zeta_null: float = 1.0
     name: str = "impedance"
 
     def torque(self, robot: RobotModel, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
@@ -73,7 +77,10 @@ class ImpedanceMode(ControlMode):
         Lambda = np.linalg.inv(J @ Minv_Jt)  # task-space inertia
         J_bar = Minv_Jt @ Lambda  # dynamically consistent generalised inverse
         N_t = np.eye(robot.nq) - J.T @ J_bar.T
-        tau_null = M @ (self.k_null * (self.q0 - q) - self.d_null * dq)
+        m_diag = np.diag(M)
+        k = np.maximum(self.k_null * m_diag, self.k_null_floor)
+        d = 2.0 * self.zeta_null * np.sqrt(k * m_diag)
+        tau_null = k * (self.q0 - q) - d * dq
         return J.T @ f + N_t @ tau_null + robot.gravity(q)
 
 

@@ -62,13 +62,13 @@ def test_impedance_returns_to_set_point_and_keeps_elbow(lwr, plant):
 
 
 def test_impedance_null_space_resists_an_elbow_push(lwr, plant):
-    """A push on the elbow moves it a little and the hand hardly at all; release restores it."""
+    """A 30 N push on the elbow moves it less than 1 cm (the taught posture is kept); release restores it."""
     x0, e0 = lwr.fk_ee(lwr.home), lwr.elbow_position(lwr.home)
     mode = ImpedanceMode(x0=x0, q0=lwr.home.copy())
     push = lambda q, dq: ("lwr_link_4", lwr.elbow_position(q), np.array([0.0, 30.0, 0.0]))  # noqa: E731
     s = run(plant, lwr, mode, 1.0, push)
     elbow_moved = np.linalg.norm(lwr.elbow_position(s.q) - e0)
-    assert 0.002 < elbow_moved < 0.05
+    assert 1e-5 < elbow_moved < 0.01
     s = run(plant, lwr, mode, 2.0)
     assert np.linalg.norm(lwr.elbow_position(s.q) - e0) < 2e-3
 
