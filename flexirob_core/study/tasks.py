@@ -4,10 +4,10 @@ A vertical :class:`Plane` has a centre c (world, m), a horizontal in-plane axis 
 seen from the robot) and the vertical axis v = z; a plane point is c + a u + b v.
 
 **Asterisk** (paper Sec. III-A): 8 points on the border of a 32 × 34 cm rectangle (width ×
-height) at the angles 90°, 45°, 0°, …, 135° — top first, then clockwise as seen from the
-robot — visited centre → out → centre: the 16 movements P1, C, P2, C, …, P8, C. A trial
+height), its edge midpoints and corners — top first, then clockwise as seen from the robot —
+visited centre → out → centre: the 16 movements P1, C, P2, C, …, P8, C. A trial
 begins with a start reach to the centre. The target (the red ball, held by a "human") moves
-between points along a minimum-jerk path at ≈ 0.15 m/s with a small random sideways bow
+between points along a minimum-jerk path at ≈ 0.3 m/s with a small random sideways bow
 (≤ 1 cm, the hand-guided imperfect line); a reach can succeed only once the target has arrived
 (balls touching while the target still moves do not count).
 
@@ -67,14 +67,11 @@ CONTEXTS = {"A": CONTEXT_A, "B": CONTEXT_B}
 
 
 def asterisk_points(plane: Plane) -> list[np.ndarray]:
-    """[centre, P1 … P8]: the rectangle's border at 90°, 45°, …, 135° (clockwise from the top)."""
-    pts = [plane.point(0.0, 0.0)]
-    for ang in np.radians([90, 45, 0, -45, -90, -135, 180, 135]):
-        ca, sa = np.cos(ang), np.sin(ang)
-        s = min(HALF_WIDTH_M / abs(ca) if abs(ca) > 1e-9 else np.inf,
-                HALF_HEIGHT_M / abs(sa) if abs(sa) > 1e-9 else np.inf)
-        pts.append(plane.point(s * ca, s * sa))
-    return pts
+    """[centre, P1 … P8]: top, top-right corner, right, …, top-left corner (clockwise from the
+    top, as seen from the robot) — the edge midpoints and corners of the 32 × 34 cm rectangle."""
+    w, h = HALF_WIDTH_M, HALF_HEIGHT_M
+    ab = [(0, h), (w, h), (w, 0), (w, -h), (0, -h), (-w, -h), (-w, 0), (-w, h)]
+    return [plane.point(0.0, 0.0)] + [plane.point(a, b) for a, b in ab]
 
 
 def balls_touch(tip: np.ndarray, target: np.ndarray, diameter_m: float = 0.04) -> bool:
