@@ -7,8 +7,9 @@ their extents in x and z. A middle training area (setup D*) lies inside that gap
 
 Points and trajectories: 25 random points in the left box, then 50 in the interpolation box,
 then 25 in the right box (a seeded generator), visited in that order by straight 3D
-trajectories from the robot's current position; the trajectory *to* a point belongs to that
-point's area. Per area we report the task-space error ‖x_des − x‖ over every 12 ms cycle of its
+trajectories; the trajectory *to* a point belongs to that point's area. Before the first
+one the robot moves, uncounted, from wherever it stands to one more random point of the left
+box, so that no counted trajectory starts from a posture the network did not choose. Per area we report the task-space error ‖x_des − x‖ over every 12 ms cycle of its
 trajectories (mean ± std, mm) and the number of its trajectories with at least one collision.
 The untaught baseline runs the same points with the null-space target fixed at the home
 posture.
@@ -28,6 +29,7 @@ from .trajectory import Path
 
 N_TRAINING_POINTS = 25
 N_INTERPOLATION_POINTS = 50
+APPROACH = "approach"  # the uncounted first move onto the evaluation points
 
 
 class EvaluationError(FlexirobError):
@@ -74,9 +76,11 @@ def evaluation_points(boxes: "OrderedDict[str, Box]", seed: int = 0) -> list[tup
     rng = np.random.default_rng(seed)
     names = [n for n in boxes if n != "interpolation"]
     if "interpolation" not in boxes:
-        return [(names[0], p) for p in boxes[names[0]].sample(rng, N_TRAINING_POINTS)]
+        pts = boxes[names[0]].sample(rng, N_TRAINING_POINTS + 1)
+        return [(APPROACH, pts[0])] + [(names[0], p) for p in pts[1:]]
     left, right = names[0], names[-1]
-    out = [(left, p) for p in boxes[left].sample(rng, N_TRAINING_POINTS)]
+    out = [(APPROACH, boxes[left].sample(rng, 1)[0])]
+    out += [(left, p) for p in boxes[left].sample(rng, N_TRAINING_POINTS)]
     out += [("interpolation", p) for p in boxes["interpolation"].sample(rng, N_INTERPOLATION_POINTS)]
     out += [(right, p) for p in boxes[right].sample(rng, N_TRAINING_POINTS)]
     return out
@@ -99,6 +103,8 @@ class EvaluationRun:
     def per_area(self) -> "OrderedDict[str, dict]":
         out: OrderedDict[str, dict] = OrderedDict()
         for rec in self.trajectories:
+            if rec.area == APPROACH:
+                continue
             d = out.setdefault(rec.area, {"errors": [], "collisions": 0, "trajectories": 0, "stopped": 0})
             d["errors"].extend(rec.result.errors)
             d["collisions"] += int(rec.result.collided)

@@ -2,14 +2,15 @@
 
 For each training area the tutor does what the paper's tutor did on the real LWR:
 
-1. grabs the robot by the hand and the elbow and drags it — the pull switches the robot to
+1. grabs the robot by the hand, the wrist and the elbow and drags it — the pull switches the robot to
    gravity compensation — until the hand is at the area's centre and the elbow where the
    area's posture constraint wants it (the scene's reference posture, :mod:`posture`);
 2. lets go and waits: the robot stops moving, the interaction controller switches to
    impedance mode and recording starts at that posture q_init;
-3. moves the hand along a helix covering the area (radius and height from the area box),
-   pulling only on the hand, so the elbow stays as the impedance mode's null-space stiffness
-   keeps it;
+3. moves the hand along a helix covering the area (radius and height from the area box)
+   while holding the elbow and the wrist lightly where the taught posture puts them for each
+   hand position (as a person steadies the arm with the other hand, so the arm never drifts into an
+   obstacle while recording — the paper's tutor, too, avoided collisions during teaching);
 4. presses "finish area".
 
 Nothing sets joint angles: every sample comes out of the physics under the tutor's forces.
@@ -24,7 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import FlexirobError
+from .errors import FlexirobError, UnreachableTarget
+from .hierarchical_controller import HierarchicalController
 from .interaction_controller import Mode
 from .posture import reference_posture
 from .workcell import WorkCell
@@ -67,29 +69,43 @@ class VirtualTutor:
     def teach_area(self, name: str) -> None:
         cell, robot = self.cell, self.cell.robot
         q_ref = reference_posture(robot, cell.scene, name)
-        hand_goal, elbow_goal = robot.fk_ee(q_ref), robot.elbow_position(q_ref)
         self.progress(f"area {name}: dragging the arm into the taught posture")
-        self._drag_to(hand_goal, elbow_goal)
+        self._drag_to(q_ref)
         cell.release_all()
         cell.next_area_name = name
         self._wait_for(Mode.IMPEDANCE, f"area {name}: the robot did not switch to impedance mode")
         self.progress(f"area {name}: recording a helix")
-        self._helix(cell.scene.area(name), robot.fk_ee(cell.state.q))
+        self._helix(cell.scene.area(name), robot.fk_ee(cell.state.q), q_ref)
         cell.interaction.finish_area()
         cell.next_area_name = None
         cell.run(0.2)
 
     # --- gestures ------------------------------------------------------------------------------
-    def _drag_to(self, hand_goal: np.ndarray, elbow_goal: np.ndarray) -> None:
-        cell, s = self.cell, self.script
-        hand0, elbow0 = cell.handle_position("hand"), cell.handle_position("elbow")
-        duration = max(np.linalg.norm(hand_goal - hand0), np.linalg.norm(elbow_goal - elbow0)) / s.drag_speed
-        steps = max(1, int(duration / cell.plant.dt))
+    def _drag_to(self, q_goal: np.ndarray) -> None:
+        """Guide hand and elbow along the way a joint-space blend to q_goal would move them.
+
+        Pulling both points straight to their goals can fold the arm into a mirrored
+        configuration with the elbow at the same spot (A1 turned by π, A2 negated); a person
+        guiding the arm sweeps it round instead, which the blend's point paths reproduce.
+        """
+        cell, s, robot = self.cell, self.script, self.cell.robot
+        q0 = cell.state.q.copy()
+        blend = [q0 + a * (q_goal - q0) for a in np.linspace(0.0, 1.0, 50)]
+        hands = np.array([robot.fk_ee(q) for q in blend])
+        elbows = np.array([robot.elbow_position(q) for q in blend])
+        wrists = np.array([robot.wrist_position(q) for q in blend])
+        length = max(np.linalg.norm(np.diff(hands, axis=0), axis=1).sum(),
+                     np.linalg.norm(np.diff(elbows, axis=0), axis=1).sum())
+        steps = max(1, int(length / s.drag_speed / cell.plant.dt))
         for k in range(1, steps + 1):
-            a = _smoothstep(k / steps)
-            cell.set_handle("hand", hand0 + a * (hand_goal - hand0))
-            cell.set_handle("elbow", elbow0 + a * (elbow_goal - elbow0))
+            u = _smoothstep(k / steps) * (len(blend) - 1)
+            i = min(int(u), len(blend) - 2)
+            f = u - i
+            cell.set_handle("hand", (1 - f) * hands[i] + f * hands[i + 1])
+            cell.set_handle("elbow", (1 - f) * elbows[i] + f * elbows[i + 1])
+            cell.set_handle("wrist", (1 - f) * wrists[i] + f * wrists[i + 1])
             cell.step()
+        hand_goal, elbow_goal = hands[-1], elbows[-1]
         deadline = cell.t + s.settle_timeout
         while cell.t < deadline:
             cell.run(0.05)
@@ -106,7 +122,23 @@ class VirtualTutor:
                 raise TutorError(f"{message} within {self.script.settle_timeout:g} s (mode: {self.cell.mode.value})")
             self.cell.run(0.01)
 
-    def _helix(self, area, x0: np.ndarray) -> None:
+    def _guide(self, helix, q_ref: np.ndarray, n: int = 121) -> tuple[np.ndarray, np.ndarray] | None:
+        """Elbow and wrist positions (n, 3) each of the taught posture along the helix, or
+        None if the helix leaves the reachable space."""
+        robot = self.cell.robot
+        controller = HierarchicalController(robot)
+        q = q_ref.copy()
+        elbows, wrists = [], []
+        try:
+            for u in np.linspace(0.0, 1.0, n):
+                q = controller.solve(helix(u), q_ref, q, tol=1e-3)
+                elbows.append(robot.elbow_position(q))
+                wrists.append(robot.wrist_position(q))
+        except UnreachableTarget:
+            return None
+        return np.array(elbows), np.array(wrists)
+
+    def _helix(self, area, x0: np.ndarray, q_ref: np.ndarray) -> None:
         cell, s = self.cell, self.script
         lo, hi = area.min + s.helix_margin, area.max - s.helix_margin
         centre = (lo + hi) / 2.0
@@ -115,24 +147,43 @@ class VirtualTutor:
         k_handle = cell.spring.stiffness
 
         def helix(u: float) -> np.ndarray:  # u ∈ [0, 1]
+            # A "squircle" helix (|c|⁴ + |s|⁴ = 1): it reaches into the corners of the area box
+            # that a round helix leaves empty but that the evaluation box includes.
             angle = s.helix_phase + 2 * np.pi * s.helix_turns * u
-            return np.array([centre[0] + radius * np.cos(angle), centre[1] + radius * np.sin(angle),
+            c, sn = np.cos(angle), np.sin(angle)
+            norm = (c**4 + sn**4) ** 0.25
+            return np.array([centre[0] + radius * c / norm, centre[1] + radius * sn / norm,
                              lo[2] + (hi[2] - lo[2]) * u])
 
         approach = int(s.approach_s / cell.plant.dt)
         steps = int(s.helix_duration / cell.plant.dt)
         start = helix(0.0)
+        guide = self._guide(helix, q_ref)
+        held0 = {name: cell.handle_position(name) for name in ("elbow", "wrist")}
+        held: dict[str, np.ndarray | None] = {"elbow": None, "wrist": None}
         for k in range(approach + steps):
             if k < approach:
-                target = x0 + _smoothstep(k / approach) * (start - x0)
+                a = _smoothstep(k / approach)
+                target = x0 + a * (start - x0)
+                if guide is not None:
+                    for name, path in zip(("elbow", "wrist"), guide):
+                        held[name] = held0[name] + a * (path[0] - held0[name])
             else:
-                target = helix((k - approach) / steps)
+                u = (k - approach) / steps
+                target = helix(u)
+                if guide is not None:
+                    j = u * (len(guide[0]) - 1)
+                    i = min(int(j), len(guide[0]) - 2)
+                    for name, path in zip(("elbow", "wrist"), guide):
+                        held[name] = path[i] + (j - i) * (path[i + 1] - path[i])
             # Lead the handle by the force the impedance spring needs at the target.
             cell.set_handle("hand", target + (k_imp / k_handle) * (target - x0))
+            cell.set_handle("elbow", held["elbow"])
+            cell.set_handle("wrist", held["wrist"])
             cell.step()
             if cell.mode is not Mode.IMPEDANCE:
                 raise TutorError(f"recording stopped during the helix (mode: {cell.mode.value})")
-        cell.set_handle("hand", None)
+        cell.release_all()
 
 
 def _smoothstep(a: float) -> float:

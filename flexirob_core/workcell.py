@@ -67,6 +67,9 @@ class WorkCell:
         self.handles: dict[str, Handle] = {
             "hand": Handle(HandlePoint(self.robot.spec.ee_frame, tuple(self.robot.tool_offset)), self.robot.spec.ee_frame),
             "elbow": Handle(HandlePoint(self.robot.spec.elbow_frame), self.robot.spec.elbow_frame),
+            # The wrist (A6 centre): the virtual tutor steadies it, as a person holding the
+            # robot's hand also sets which way the hand points.
+            "wrist": Handle(HandlePoint(self.robot.spec.wrist_frame), self.robot.spec.wrist_frame),
         }
         self.executor = None  # an Executor while one runs (see execution.py)
         self.collision: CollisionReport = self.monitor.check(q0)
@@ -95,9 +98,9 @@ class WorkCell:
 
     # --- handles -------------------------------------------------------------------------------
     def set_handle(self, name: str, target: np.ndarray | None) -> None:
-        """Pull handle ``name`` ("hand" or "elbow") toward ``target`` (m), or release it (None)."""
+        """Pull handle ``name`` ("hand", "elbow", "wrist") toward ``target`` (m), or release it (None)."""
         if name not in self.handles:
-            raise ValueError(f"unknown handle {name!r} (hand or elbow)")
+            raise ValueError(f"unknown handle {name!r} (one of {', '.join(self.handles)})")
         self.handles[name].target = None if target is None else np.asarray(target, float).copy()
 
     def release_all(self) -> None:
@@ -132,11 +135,12 @@ class WorkCell:
             h.force = spring_force(h.target, p, h.point.velocity(self.robot, s.q, s.dq), self.spring)
             self.plant.apply_external_force(h.link, p, h.force)
             total += h.force
-            magnitude += float(np.linalg.norm(h.force))
+            magnitude = max(magnitude, float(np.linalg.norm(h.force)))
         if self.executor is not None:
             self.executor.tick(s)  # updates the position set point of this millisecond
-        # The trigger is the summed magnitude: a push on the elbow and a pull on the hand in
-        # opposite directions is still a strong interaction.
+        # The trigger is the strongest single contact: a push on the elbow and a pull on the
+        # hand in opposite directions cancel in the sum but are still an interaction, and
+        # steadying the arm with a second hand does not add up to a "strong push".
         mode = self.interaction.update(s.t, s.q, s.dq, total, magnitude)
         self.plant.step(mode.torque(self.robot, s.q, s.dq))
         self._steps += 1
