@@ -94,8 +94,11 @@ class SceneView:
             try:
                 app.drag_start(event.client_id, name)
             except DragRefused as exc:
-                if event.client is not None:
-                    event.client.add_notification("Robot busy", str(exc), color="yellow", auto_close_seconds=4.0)
+                app.say(f"tab {event.client_id}: drag of the {name} refused (tab {app.drag_owner} is dragging)")
+                # (viser 1.1.1 may leave event.client unset for gizmo events: look the tab up.)
+                client = event.client or self.server.get_clients().get(event.client_id)
+                if client is not None:
+                    client.add_notification("Robot busy", str(exc), color="orange", auto_close_seconds=6.0)
 
         @h.on_update
         def _(event: viser.TransformControlsEvent) -> None:

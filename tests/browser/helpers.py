@@ -150,7 +150,8 @@ def launch(playwright):
 
 def open_viewer(browser, server: ServerProcess, previous: set[str] | None = None, query: str = VIEW_QUERY):
     """A page on the 3D view, once the server sees its client; returns (page, client id)."""
-    page = browser.new_page(viewport={"width": 1280, "height": 860}, accept_downloads=True)
+    # A context of its own per tab: like a separate browser window (no background-tab throttling).
+    page = browser.new_context(viewport={"width": 1280, "height": 860}, accept_downloads=True).new_page()
     before = set(server.status()["cameras"]) if previous is None else previous
     page.goto(server.url + query)
     s = server.wait_for(lambda s: set(s["cameras"]) - before, 30, "the page's viser client to connect")

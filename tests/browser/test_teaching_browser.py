@@ -41,7 +41,7 @@ def browser():
 def viewer(browser, server):
     page, client = open_viewer(browser, server)
     yield page, client
-    page.close()
+    page.context.close()
 
 
 def shot(page, name: str):
@@ -89,14 +89,18 @@ def test_second_tab_drag_is_refused_with_a_message(viewer, browser, server):
         drag_handle(server, page, client, "hand", axis=2, offsets_m=np.linspace(0.0, 0.03, 4), release=False)
         server.wait_for(lambda s: s["drag_owner"] == int(client), 5, "the first tab to own the drag")
         drag_handle(server, other, other_client, "elbow", axis=2, offsets_m=np.linspace(0.0, 0.05, 4), release=False)
-        other.get_by_text("another browser tab is moving the robot").wait_for(timeout=5000)
+        try:
+            other.get_by_text("another browser tab is moving the robot").wait_for(timeout=5000)
+        except Exception:
+            shot(other, "03_second_tab_FAILED")
+            raise
         assert server.status()["drag_owner"] == int(client)
         shot(other, "03_second_tab_refused")
         other.mouse.up()
         page.mouse.up()
         server.wait_for(lambda s: s["drag_owner"] is None, 5, "both drags to end")
     finally:
-        other.close()
+        other.context.close()
 
 
 def _wiggle_until_recording(server, page, client) -> None:
