@@ -521,10 +521,13 @@ class TeachingApp:
         if not (np.isfinite(speed) and 0.01 <= speed <= 0.5):
             raise AppError(f"speed must be between 0.01 and 0.5 m/s, got {speed}")
         try:
-            path = self.planes[plane].stroke_path(uv, v_max=float(speed))
+            stroke = self.planes[plane].stroke_path(uv, v_max=float(speed))
         except ValueError as exc:
             raise AppError(f"bad stroke: {exc}") from None
-        return self.execute(path, f"stroke on the {plane} plane")
+        with self.lock:  # approach the stroke's start from where the hand is, on the same timing
+            start = self.cell.robot.fk_ee(self.cell.state.q)
+        return self.execute(TaskPath(np.vstack([start, stroke.points]), v_max=float(speed)),
+                            f"stroke on the {plane} plane")
 
     def execute_waypoints(self, speed: float) -> TrajectoryRecord:
         with self.lock:

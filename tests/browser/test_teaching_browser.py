@@ -164,12 +164,15 @@ def test_teach_train_draw_execute_through_the_ui(viewer, server):
     frame.locator("#send").click()
     s = server.wait_for(lambda s: len(s["trajectories"]) > n_traj, 5, "the stroke to arrive")
     assert s["trajectories"][-1]["label"].startswith("stroke")
-    server.wait_for(lambda s: s["executing"], 5, "execution to start")
+    server.wait_for(lambda s: s["executing"] or s["trajectories"][-1]["done"], 5, "execution to start")
     time.sleep(0.5)
     shot(page, "06_executing")
     s = server.wait_for(lambda s: s["trajectories"][-1]["done"], 60, "the stroke to be executed")
     last = s["trajectories"][-1]
     assert last["error_mean_mm"] is not None
+    print(f"stroke executed: {last['stop_reason']}, error {last['error_mean_mm']:.1f} mm mean, "
+          f"{last['error_max_mm']:.1f} mm max, collided {last['collided']}", file=sys.stderr)
+    assert last["completed"], last["stop_reason"]
     page.locator("text=Trajectories with a collision").first.wait_for(timeout=5000)
     path = shot(page, "07_executed")
     shutil.copy(path, ROOT / "docs" / "screenshot.png")
