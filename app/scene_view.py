@@ -56,6 +56,8 @@ class SceneView:
         self._obstacle_nodes: dict[str, object] = {}
         self._obstacle_red: dict[str, bool] = {}
         self._link_red: dict[str, bool] = {}
+        self._last_q = None
+        self._red_stale = True
         server.scene.set_up_direction("+z")
         server.scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1, position=(0.3, 0.0, 0.001),
                               cell_color=(200, 200, 200), section_color=(170, 170, 170))
@@ -181,8 +183,14 @@ class SceneView:
             self._draw_scene()
         snap = app.snapshot()
         with self.server.atomic():
-            self.robot.update_cfg(snap.q)
-            self.robot_red.update_cfg(snap.q)
+            # Send joint updates only when the arm moved; the red overlay only while something collides.
+            if self._last_q is None or np.max(np.abs(snap.q - self._last_q)) > 1e-5:
+                self.robot.update_cfg(snap.q)
+                self._last_q = snap.q.copy()
+                self._red_stale = True
+            if snap.colliding_links and self._red_stale:
+                self.robot_red.update_cfg(snap.q)
+                self._red_stale = False
             for link, meshes in self._red_meshes.items():
                 red = link in snap.colliding_links
                 if self._link_red.get(link) != red:

@@ -76,6 +76,8 @@ def start(scene: str = "A", host: str = "127.0.0.1", port: int = 8080, tablet_po
         # Cheaper frames for software WebGL and small tablets: no shadow maps, no environment map.
         server.scene.configure_default_lights(enabled=True, cast_shadow=False)
         server.scene.configure_environment_map(None)
+        server.scene.add_light_hemisphere("/lights/sky", sky_color=(255, 255, 255), ground_color=(120, 110, 100),
+                                          intensity=2.0)
     view = SceneView(server, app, rate_hz=render_hz)
     tablet_url = f"http://{_url_host(host)}:{tablet_port}/"
     panels = [TeachPanel(server, app, view), TrainPanel(server, app, view),

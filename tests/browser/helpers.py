@@ -158,6 +158,9 @@ def open_viewer(browser, server: ServerProcess, previous: set[str] | None = None
     client = max(set(s["cameras"]) - before, key=int)
     page.wait_for_selector("canvas", timeout=30_000)
     time.sleep(2.5)  # the scene arrives and the first frames render
+    close = page.locator(".mantine-Notification-root button").first  # "software WebGL" notice
+    if close.count():
+        close.click()
     return page, client
 
 
