@@ -49,25 +49,28 @@ def test_recorded_data_comes_out_of_the_physics_and_keeps_the_taught_posture(tau
         assert np.mean(ok) > 0.95, (area.name, np.mean(ok))
 
 
-def test_train_and_evaluate_keep_the_task_and_the_taught_posture(taught_b, tmp_path):
-    session = taught_b
-    _, fit = pipeline.train(session, "esn-ridge", seed=0)
+@pytest.mark.parametrize("setup", ["A", "B", "C"])
+def test_taught_robot_avoids_what_the_baseline_hits(setup, taught_b, tmp_path):
+    """The issue's bar for A, B, C with the paper's reservoir: no collision of the taught robot in
+    any area, the untaught baseline colliding in at least one, task error < 2 mm everywhere."""
+    session = taught_b if setup == "B" else pipeline.teach(setup, seed=0)
+    _, fit = pipeline.train(session, "reservoir", seed=0)
+    assert fit.converged and fit.mse < 0.2
     result = pipeline.evaluate(session, seed=0)
     areas = result["areas"]
-    assert list(areas) == ["left", "right", "interpolation"] or set(areas) == {"left", "right", "interpolation"}
     assert [areas[a]["trajectories"] for a in ("left", "interpolation", "right")] == [25, 50, 25]
     for name, a in areas.items():
-        assert a["error_mm_mean"] < 2.0, (name, a)
-    # B constrains: the untaught baseline collides, the taught robot far less
-    assert sum(a["baseline_collisions"] for a in areas.values()) >= 25
-    assert sum(a["collisions"] for a in areas.values()) < sum(a["baseline_collisions"] for a in areas.values())
-    # the session carries it all through a file
-    path = tmp_path / "b.session"
-    save_session(session, path)
-    back = load_session(path)
-    assert back.evaluation["areas"] == json.loads(json.dumps(areas))
-    assert pipeline.trained_learner(back).predict(session.areas[0].x[:5]) == pytest.approx(
-        pipeline.trained_learner(session).predict(session.areas[0].x[:5]))
+        assert a["error_mm_mean"] < 2.0, (setup, name, a)
+        assert a["collisions"] == 0, (setup, name, a)
+        assert a["stopped"] == 0, (setup, name, a)
+    assert max(a["baseline_collisions"] for a in areas.values()) >= 5, (setup, areas)
+    if setup == "B":  # the session carries it all through a file
+        path = tmp_path / "b.session"
+        save_session(session, path)
+        back = load_session(path)
+        assert back.evaluation["areas"] == json.loads(json.dumps(areas))
+        x = session.areas[0].x[:5]
+        assert pipeline.trained_learner(back).predict(x) == pytest.approx(pipeline.trained_learner(session).predict(x))
 
 
 def test_cli_teach_and_evaluate(tmp_path, capsys):
