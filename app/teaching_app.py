@@ -574,9 +574,7 @@ class TeachingApp:
         with self.lock:
             rec = self.cell.recorder
             done = [(a.name, a.x.copy()) for a in rec.areas]
-            cur = rec._open  # read-only peek at the open area (the copy in .current is O(n) too)
-            open_x = np.array([s.x for s in cur.samples]) if cur is not None and cur.samples else None
-            return done, open_x
+            return done, rec.current_points()
 
     def status(self) -> dict:
         """The JSON status the tablet page and the tests poll (GET /api/status)."""

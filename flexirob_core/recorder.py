@@ -300,6 +300,12 @@ class Recorder:
             return None
         return AreaRecord.from_samples(self._open.name, self._open.q_init, self._open.samples)
 
+    def current_points(self) -> np.ndarray | None:
+        """End-effector positions (n, 3) m kept so far in the open area, or None (for display)."""
+        if self._open is None or not self._open.samples:
+            return None
+        return np.array([s.x for s in self._open.samples])
+
     @property
     def current_name(self) -> str | None:
         """Name of the area being recorded, or None."""
