@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import time
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -61,29 +62,39 @@ def trained_learner(session: Session) -> Learner:
     return learner_class(session.learner_name).import_params(config, arrays)
 
 
+def _run_posture(scene: Scene, points, posture=None, reset=None, label: str = "",
+                 say: Progress = lambda m: None):
+    """Execute the evaluation points on a fresh work cell; ``posture=None`` = the home posture."""
+    cell = WorkCell(scene)
+    try:
+        home = cell.robot.home.copy()
+        source = posture if posture is not None else (lambda x: home)
+        cell.run(0.05)
+        return run_points(cell, source, points, reset, progress=lambda i, n: say(f"{label}: trajectory {i}/{n}"))
+    finally:
+        cell.close()
+
+
 def evaluate(session: Session, seed: int = 0, baseline: bool = True,
-             progress: Progress | None = None, keep_runs: bool = False) -> dict:
-    """Run the evaluation protocol on the session's scene; store and return the results."""
+             progress: Progress | None = None, keep_runs: bool = False,
+             baseline_run=None) -> dict:
+    """Run the evaluation protocol on the session's scene; store and return the results.
+
+    The untaught baseline (null-space target = home posture) runs on the same points, unless
+    ``baseline`` is False or a ``baseline_run`` from an earlier call on the same points is given
+    (it does not depend on the learner).
+    """
     scene = scene_from_session(session)
     learner = trained_learner(session)
     boxes = evaluation_boxes(session.areas)
     points = evaluation_points(boxes, seed)
     say = progress or (lambda message: None)
-    runs = {}
     t0 = time.perf_counter()
-    for label, posture, reset in (("learned", learner.predict_one, learner.reset),
-                                  ("baseline", None, None)):
-        if label == "baseline" and not baseline:
-            continue
-        cell = WorkCell(scene)
-        try:
-            home = cell.robot.home.copy()
-            source = posture if posture is not None else (lambda x, home=home: home)
-            cell.run(0.05)
-            runs[label] = run_points(cell, source, points, reset,
-                                     progress=lambda i, n, label=label: say(f"{label}: trajectory {i}/{n}"))
-        finally:
-            cell.close()
+    runs = {"learned": _run_posture(scene, points, learner.predict_one, learner.reset, "learned", say)}
+    if baseline_run is not None:
+        runs["baseline"] = baseline_run
+    elif baseline:
+        runs["baseline"] = _run_posture(scene, points, label="baseline", say=say)
     areas = summarise(runs["learned"], runs.get("baseline"))
     result = {
         "scene": session.scene_name,
@@ -119,34 +130,46 @@ PAPER_TABLE_II: dict[str, dict] = {
 }
 
 
-def reproduce_setup(name: str, seed: int = 0, learner: str = "reservoir",
-                    figures_dir: str | None = None, progress: Progress | None = None) -> dict:
-    """Tutor → train → evaluate one setup; the result is one entry of ``reproduce``'s JSON."""
+def reproduce_setup(name: str, seed: int = 0, learners: Sequence[str] = ("reservoir",),
+                    figures_dir: str | None = None, progress: Progress | None = None) -> dict[str, dict]:
+    """Tutor → train → evaluate one setup for each learner: {learner: entry of reproduce's JSON}.
+
+    The setup is taught once and the untaught baseline executed once; every learner trains on
+    the same session and runs the same evaluation points.
+    """
     say = progress or (lambda message: None)
     t0 = time.perf_counter()
     say(f"{name}: teaching")
-    session = teach(name, seed=seed)
+    taught = teach(name, seed=seed)
     t_teach = time.perf_counter() - t0
-    say(f"{name}: training {learner} on {session.sample_count} samples")
-    _, fit = train(session, learner, seed=seed)
-    say(f"{name}: evaluating ({fit.epochs} epochs, MSE {fit.mse:.3f})")
-    result = evaluate(session, seed=seed, keep_runs=figures_dir is not None)
-    runs = result.pop("_runs", None)
-    if figures_dir is not None:
-        from .figures import setup_figure
+    out: dict[str, dict] = {}
+    baseline_run = None
+    for learner in learners:
+        t1 = time.perf_counter()
+        session = replace(taught)
+        say(f"{name}: training {learner} on {session.sample_count} samples")
+        _, fit = train(session, learner, seed=seed)
+        say(f"{name}: evaluating {learner} ({fit.epochs} epochs, MSE {fit.mse:.3f})")
+        result = evaluate(session, seed=seed, keep_runs=True, baseline_run=baseline_run)
+        runs = result.pop("_runs")
+        baseline_run = runs["baseline"]
+        if figures_dir is not None:
+            from .figures import setup_figure
 
-        out = Path(figures_dir) / f"setup_{name.replace('*', 'star')}.png"
-        setup_figure(scene_from_session(session), session, runs["learned"], result, out)
-        result["figure"] = str(out)
-    result.update({
-        "setup": name,
-        "learner": learner,
-        "epochs": fit.epochs,
-        "mse": fit.mse,
-        "mse_rad": fit.mse_rad,
-        "converged": fit.converged,
-        "train_seconds": fit.seconds,
-        "teach_seconds": t_teach,
-        "seconds": time.perf_counter() - t0,
-    })
-    return result
+            suffix = "" if len(learners) == 1 else f"_{learner}"
+            path = Path(figures_dir) / f"setup_{name.replace('*', 'star')}{suffix}.png"
+            setup_figure(scene_from_session(session), session, runs["learned"], result, path)
+            result["figure"] = str(path)
+        result.update({
+            "setup": name,
+            "learner": learner,
+            "epochs": fit.epochs,
+            "mse": fit.mse,
+            "mse_rad": fit.mse_rad,
+            "converged": fit.converged,
+            "train_seconds": fit.seconds,
+            "teach_seconds": t_teach,
+            "seconds": time.perf_counter() - t1 + (t_teach if not out else 0.0),
+        })
+        out[learner] = result
+    return out

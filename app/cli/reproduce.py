@@ -20,10 +20,10 @@ from ._common import ArgumentValueError, check_output_path, parse_int, write_tex
 SETUPS = ["A", "B", "C", "D", "D*"]
 
 
-def _one(setup: str, seed: int, learner: str, figures: str | None) -> dict:
+def _one(setup: str, seed: int, learners: list[str], figures: str | None) -> dict[str, dict]:
     from flexirob_core.pipeline import reproduce_setup
 
-    return reproduce_setup(setup, seed=seed, learner=learner, figures_dir=figures)
+    return reproduce_setup(setup, seed=seed, learners=learners, figures_dir=figures)
 
 
 def _fmt_err(mean, std) -> str:
@@ -82,28 +82,23 @@ def run(args) -> int:
     if args.figures:
         os.makedirs(args.figures, exist_ok=True)
     t0 = time.perf_counter()
-    report: dict = {}
+    results: dict[str, dict] = {}
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        jobs = {pool.submit(_one, s, seed, learners, args.figures): s for s in setups}
+        for fut in as_completed(jobs):
+            s = jobs[fut]
+            try:
+                results[s] = fut.result()
+                done = ", ".join(f"{n} {r['epochs']} epochs" for n, r in results[s].items())
+                print(f"reproduce: setup {s} done ({done})", file=sys.stderr, flush=True)
+            except Exception as exc:  # one failed setup must not lose the others
+                results[s] = {n: {"error": f"{type(exc).__name__}: {exc}"} for n in learners}
+                print(f"reproduce: setup {s} failed: {exc}", file=sys.stderr, flush=True)
+    report = {learner: {s: results[s][learner] for s in setups} for learner in learners}
     for learner in learners:
-        results: dict = {}
-        jobs = {}
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            for s in setups:
-                jobs[pool.submit(_one, s, seed, learner, args.figures)] = s
-            for fut in as_completed(jobs):
-                s = jobs[fut]
-                try:
-                    results[s] = fut.result()
-                    r = results[s]
-                    print(f"reproduce: setup {s} done in {r['seconds']:.0f} s ({learner}, {r['epochs']} epochs)",
-                          file=sys.stderr, flush=True)
-                except Exception as exc:  # one failed setup must not lose the others
-                    results[s] = {"error": f"{type(exc).__name__}: {exc}"}
-                    print(f"reproduce: setup {s} failed: {exc}", file=sys.stderr, flush=True)
-        ordered = {s: results[s] for s in setups}
-        print(format_table(ordered, learner))
+        print(format_table(report[learner], learner))
         print()
-        report[learner] = ordered
     print(f"reproduce: {len(setups)} setups × {len(learners)} learner(s) in {time.perf_counter() - t0:.0f} s",
           file=sys.stderr)
     if json_path is not None:
