@@ -12,13 +12,12 @@ session file can embed a model without a temporary file.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from .atomic_file import atomic_write
 from .errors import FlexirobError, LearnerError
 from .learner import Learner, learner_class
 
@@ -72,22 +71,8 @@ def save_model(path: str | Path, learner: Learner) -> Path:
     if not learner.is_fitted:
         raise LearnerError("refusing to save an untrained learner")
     arrays = model_to_arrays(learner)
-    directory = p.parent if str(p.parent) else Path(".")
-    if not directory.is_dir():
-        raise FlexirobError(f"{p}: folder {directory} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    with atomic_write(p, "wb", FlexirobError) as f:
+        np.savez(f, **arrays)
     return p
 
 

@@ -19,7 +19,6 @@ settle in. The candidate with the largest clearance that satisfies the constrain
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 

@@ -20,9 +20,7 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import re
-import tempfile
 import zipfile
 import zlib
 from dataclasses import dataclass, field
@@ -34,6 +32,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from . import __version__
+from .atomic_file import atomic_write
 from .errors import LearnerError, SessionError
 from .events import Event
 from .recorder import AreaRecord, concat_areas
@@ -234,24 +233,10 @@ def save_session(session: Session, path: str | Path) -> Path:
     manifest, arrays = _session_to_members(session)
     npz = io.BytesIO()
     np.savez(npz, **arrays)
-    directory = p.parent if str(p.parent) else Path(".")
-    if not directory.is_dir():
-        raise SessionError(f"{p}: folder {directory} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            with zipfile.ZipFile(f, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=6) as zf:
-                zf.writestr(MANIFEST, manifest)
-                zf.writestr(ARRAYS, npz.getvalue())
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    with atomic_write(p, "wb", SessionError) as f:
+        with zipfile.ZipFile(f, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=6) as zf:
+            zf.writestr(MANIFEST, manifest)
+            zf.writestr(ARRAYS, npz.getvalue())
     return p
 
 

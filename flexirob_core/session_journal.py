@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import time
 import zlib
 from dataclasses import dataclass, field
@@ -36,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from .atomic_file import atomic_write
 from .errors import SessionError
 from .events import Event
 from .recorder import AreaRecord, Sample
@@ -230,19 +230,8 @@ class SessionJournal:
             from .session import _now
             header["created"] = _now()
         # The header replaces any old journal atomically: a crash here leaves the old one intact.
-        fd, tmp = tempfile.mkstemp(prefix=".journal.", suffix=".tmp", dir=self.directory)
-        try:
-            with os.fdopen(fd, "wb") as f:
-                f.write(_encode(header).encode("utf-8"))
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, self.path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except FileNotFoundError:
-                pass
-            raise
+        with atomic_write(self.path, "wb", SessionError) as f:
+            f.write(_encode(header).encode("utf-8"))
         self._file = open(self.path, "ab")
         self._buffer: list[str] = []
         self._last_sync = time.monotonic()

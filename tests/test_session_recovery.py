@@ -105,7 +105,11 @@ def test_recover_after_sigkill_mid_area(tmp_path, kill_after_s):
     recovered = len(session.areas[1])
     lost = area2_kept - recovered
     # Samples kept in the last second are at most 50 (20 ms interval); the journal syncs every 0.5 s.
-    assert recovered <= area2_kept + 2 and lost <= 50, (area2_kept, recovered)
+    # The child goes on recording between its report and the kill (longer on a loaded machine),
+    # so it may have journaled a few more than it reported — but never duplicates (the content
+    # check below compares every recovered sample with what the child computed for its time).
+    assert lost <= 50, (area2_kept, recovered)
+    assert recovered <= area2_kept + 25, (area2_kept, recovered)
     print(f"kill at {kill_after_s} s: child had {area2_kept} samples in area 2, recovered {recovered} "
           f"(lost {lost}, ≈ {max(lost, 0) * 0.02:.2f} s of teaching)")
     # Recovered samples are exactly the ones recorded, bit for bit.

@@ -3,10 +3,9 @@ atomic text output."""
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 
+from flexirob_core.atomic_file import atomic_write
 from flexirob_core.errors import FlexirobError
 
 
@@ -39,18 +38,9 @@ def parse_float(name: str, text: str | None, minimum: float) -> float | None:
 
 
 def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temp file in the same folder and os.replace."""
-    directory = path.parent if str(path.parent) else Path(".")
-    if not directory.is_dir():
-        raise ArgumentValueError(f"{path}: folder {directory} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write ``text`` to ``path`` atomically (see :mod:`flexirob_core.atomic_file`)."""
+    with atomic_write(path, "w", ArgumentValueError) as f:
+        f.write(text)
 
 
 def check_output_path(text: str | None, what: str) -> Path | None:

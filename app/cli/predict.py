@@ -2,13 +2,12 @@
 from __future__ import annotations
 
 import argparse
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from flexirob_core.atomic_file import atomic_write
 from flexirob_core.errors import DatasetError
 from flexirob_core.model_file import load_model
 
@@ -42,17 +41,8 @@ def run(args: argparse.Namespace) -> int:
     x = load_inputs(Path(args.input))
     q = learner.predict(x)
     out = Path(args.out)
-    directory = out.parent if str(out.parent) else Path(".")
-    if not directory.is_dir():
-        raise ArgumentValueError(f"{out}: folder {directory} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, q=q, x=x)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_write(out, "wb", ArgumentValueError) as f:
+        np.savez(f, q=q, x=x)
     print(f"predicted {len(q)} joint configurations with {learner.name} → {out}")
     return 0
 
