@@ -21,7 +21,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import LearnerError, TrainingCancelled
-from .learner import FitProgress, FitResult, Learner, ProgressCallback, register_learner, validate_dataset
+from .learner import (
+    FitProgress,
+    FitResult,
+    Learner,
+    ProgressCallback,
+    configure,
+    register_learner,
+    validate_dataset,
+)
 from .reservoir import Normaliser, _checked_arrays, _result_from_json, _result_to_json
 
 
@@ -60,12 +68,7 @@ class EsnRidgeLearner(Learner):
     n_out = 7
 
     def __init__(self, config: EsnRidgeConfig | None = None, **overrides) -> None:
-        cfg = config or EsnRidgeConfig()
-        if overrides:
-            try:
-                cfg = dataclasses.replace(cfg, **overrides)
-            except TypeError as exc:
-                raise LearnerError(f"bad esn-ridge option: {exc}") from None
+        cfg = configure(config, EsnRidgeConfig, overrides, "esn-ridge")
         self.config = cfg.validated()
         rng = np.random.default_rng(cfg.seed)
         n = cfg.n_reservoir

@@ -43,8 +43,8 @@ import numba
 import numpy as np
 
 from .errors import LearnerError
-from .learner import register_learner
-from .online_learner import OnlineLearner
+from .learner import configure, register_learner
+from .online_learner import OnlineLearner, as_vector
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -133,16 +133,6 @@ class IssgprConfig:
         return self
 
 
-def _as_vector(v: np.ndarray, n: int | None, what: str, name: str) -> np.ndarray:
-    """v as a finite float vector of length n (any length if n is None), else LearnerError."""
-    a = np.asarray(v, dtype=np.float64).reshape(-1)
-    if n is not None and a.shape != (n,):
-        raise LearnerError(f"{name}: {what} must have {n} elements, got shape {np.shape(v)}")
-    if a.size == 0 or not np.all(np.isfinite(a)):
-        raise LearnerError(f"{name}: {what} must be non-empty and finite (no NaN/inf)")
-    return a
-
-
 @register_learner
 class IssgprLearner(OnlineLearner):
     """Incremental sparse-spectrum GPR with analytic Jacobians (see the module docstring)."""
@@ -150,12 +140,7 @@ class IssgprLearner(OnlineLearner):
     name = "issgpr"
 
     def __init__(self, config: IssgprConfig | None = None, **overrides) -> None:
-        cfg = config or IssgprConfig()
-        if overrides:
-            try:
-                cfg = dataclasses.replace(cfg, **overrides)
-            except TypeError as exc:
-                raise LearnerError(f"bad issgpr option: {exc}") from None
+        cfg = configure(config, IssgprConfig, overrides, "issgpr")
         if isinstance(cfg.length_scale, list):
             cfg = dataclasses.replace(cfg, length_scale=tuple(cfg.length_scale))
         self.config = cfg.validated()
@@ -202,14 +187,14 @@ class IssgprLearner(OnlineLearner):
     # --- learning ---------------------------------------------------------------------------
     def update(self, x: np.ndarray, y: np.ndarray) -> None:
         if self.n_in is None:
-            self._draw_features(_as_vector(x, None, "x", self.name).size)
-        x = _as_vector(x, self.n_in, "x", self.name)
+            self._draw_features(as_vector(x, None, "x", self.name).size)
+        x = as_vector(x, self.n_in, "x", self.name)
         if self.n_out is None:
-            self.n_out = _as_vector(y, None, "y", self.name).size
+            self.n_out = as_vector(y, None, "y", self.name).size
             self._init_stats()
         elif self.r is None:
             self._init_stats()
-        y = _as_vector(y, self.n_out, "y", self.name)
+        y = as_vector(y, self.n_out, "y", self.name)
         phi = self.features(x)
         self.c += np.outer(phi, y)
         _cholupdate(self.r, phi.copy())
@@ -231,7 +216,7 @@ class IssgprLearner(OnlineLearner):
     def predict_with_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if self.r is None:
             raise LearnerError("issgpr: predict before any update")
-        x = _as_vector(x, self.n_in, "x", self.name)
+        x = as_vector(x, self.n_in, "x", self.name)
         w = self.weights()
         arg = self.omega @ x + self.phase
         amp = self._amp

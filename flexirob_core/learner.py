@@ -101,10 +101,13 @@ class Learner(ABC):
         """Predict q (7,) for one x (3,), advancing the internal state by one step."""
 
     def predict(self, x: np.ndarray) -> np.ndarray:
-        """Predict q (n×7) for the sequence x (n×3), starting from a reset state."""
+        """Predict q (n×7) for the sequence x (n×3), starting from a reset state.
+
+        (Learners with other dimensions set ``n_in``; their outputs have their own size.)"""
         x = np.asarray(x, dtype=np.float64)
-        if x.ndim != 2 or x.shape[1] != 3:
-            raise LearnerError(f"x must have shape (n, 3), got {x.shape}")
+        n_in = getattr(self, "n_in", None) or 3
+        if x.ndim != 2 or x.shape[1] != n_in:
+            raise LearnerError(f"x must have shape (n, {n_in}), got {x.shape}")
         self.reset()
         return np.array([self.predict_one(xi) for xi in x]).reshape(len(x), -1)
 
@@ -121,6 +124,22 @@ class Learner(ABC):
     @abstractmethod
     def import_params(cls, config: dict, arrays: dict[str, np.ndarray]) -> "Learner":
         """Rebuild a learner from :meth:`export_params` output; raise :class:`LearnerError` if invalid."""
+
+
+def configure(config, default_cls: type, overrides: dict, learner: str):
+    """The learner's config dataclass: ``config`` (or the defaults) with keyword overrides.
+
+    An unknown option becomes a :class:`LearnerError` naming the learner, not a TypeError.
+    """
+    import dataclasses
+
+    cfg = config or default_cls()
+    if overrides:
+        try:
+            cfg = dataclasses.replace(cfg, **overrides)
+        except TypeError as exc:
+            raise LearnerError(f"bad {learner} option: {exc}") from None
+    return cfg
 
 
 _REGISTRY: dict[str, type[Learner]] = {}

@@ -49,8 +49,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import LearnerError
-from .learner import register_learner
-from .online_learner import OnlineLearner
+from .learner import configure, register_learner
+from .online_learner import OnlineLearner, as_vector
 
 _W_UPDATE = 0.001   # RFs below this activation are neither updated nor used for prediction
 _EPS = 1e-10
@@ -308,15 +308,6 @@ def _project(z: np.ndarray, u: np.ndarray, p: np.ndarray, act: np.ndarray) -> tu
     return s, xres
 
 
-def _as_vector(v: np.ndarray, n: int | None, what: str) -> np.ndarray:
-    a = np.asarray(v, dtype=np.float64).reshape(-1)
-    if n is not None and a.shape != (n,):
-        raise LearnerError(f"lwpr: {what} must have {n} elements, got shape {np.shape(v)}")
-    if a.size == 0 or not np.all(np.isfinite(a)):
-        raise LearnerError(f"lwpr: {what} must be non-empty and finite (no NaN/inf)")
-    return a
-
-
 @register_learner
 class LwprLearner(OnlineLearner):
     """Locally weighted projection regression with an exact Jacobian (see the module docstring).
@@ -328,12 +319,7 @@ class LwprLearner(OnlineLearner):
     name = "lwpr"
 
     def __init__(self, config: LwprConfig | None = None, **overrides) -> None:
-        cfg = config or LwprConfig()
-        if overrides:
-            try:
-                cfg = dataclasses.replace(cfg, **overrides)
-            except TypeError as exc:
-                raise LearnerError(f"bad lwpr option: {exc}") from None
+        cfg = configure(config, LwprConfig, overrides, "lwpr")
         for f in ("norm_in", "norm_out"):
             if isinstance(getattr(cfg, f), list):
                 cfg = dataclasses.replace(cfg, **{f: tuple(getattr(cfg, f))})
@@ -366,8 +352,8 @@ class LwprLearner(OnlineLearner):
         return self._n
 
     def update(self, x: np.ndarray, y: np.ndarray) -> None:
-        x = _as_vector(x, self.n_in, "x")
-        y = _as_vector(y, self.n_out, "y")
+        x = as_vector(x, self.n_in, "x", self.name)
+        y = as_vector(y, self.n_out, "y", self.name)
         if not self.sets:
             self.n_in, self.n_out = x.size, y.size
             self._init_sets()
@@ -382,7 +368,7 @@ class LwprLearner(OnlineLearner):
     def _predict(self, x: np.ndarray, with_grad: bool) -> tuple[np.ndarray, np.ndarray]:
         if not self.sets:
             raise LearnerError("lwpr: predict before any update")
-        x = _as_vector(x, self.n_in, "x")
+        x = as_vector(x, self.n_in, "x", self.name)
         xn = x / self._nin
         y = np.zeros(self.n_out)
         jac = np.zeros((self.n_out, self.n_in))
@@ -391,13 +377,6 @@ class LwprLearner(OnlineLearner):
             y[j] = yj * self._nout[j]
             jac[j] = gj * self._nout[j] / self._nin
         return y, jac
-
-    def predict(self, x: np.ndarray) -> np.ndarray:
-        """ŷ (n × n_out) for inputs x (n × n_in) (a static map: no state)."""
-        x = np.asarray(x, dtype=np.float64)
-        if x.ndim != 2 or x.shape[1] != self.n_in:
-            raise LearnerError(f"lwpr: x must have shape (n, {self.n_in}), got {x.shape}")
-        return np.array([self._predict(xi, False)[0] for xi in x]).reshape(len(x), self.n_out)
 
     def export_params(self) -> tuple[dict, dict[str, np.ndarray]]:
         cfg = dataclasses.asdict(self.config)

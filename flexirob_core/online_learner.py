@@ -19,6 +19,16 @@ from .errors import LearnerError
 from .learner import FitProgress, FitResult, Learner, ProgressCallback, validate_dataset
 
 
+def as_vector(v: np.ndarray, n: int | None, what: str, learner: str) -> np.ndarray:
+    """v as a finite float vector of length n (any length if n is None), else LearnerError."""
+    a = np.asarray(v, dtype=np.float64).reshape(-1)
+    if n is not None and a.shape != (n,):
+        raise LearnerError(f"{learner}: {what} must have {n} elements, got shape {np.shape(v)}")
+    if a.size == 0 or not np.all(np.isfinite(a)):
+        raise LearnerError(f"{learner}: {what} must be non-empty and finite (no NaN/inf)")
+    return a
+
+
 class OnlineLearner(Learner):
     """A regressor updated one sample at a time, predicting values and Jacobians.
 
@@ -58,7 +68,7 @@ class OnlineLearner(Learner):
         return self.predict_with_jacobian(np.asarray(x, float))[0]
 
     def fit(self, x: np.ndarray, q: np.ndarray, progress: ProgressCallback | None = None) -> FitResult:
-        x, q = validate_dataset(x, q)
+        x, q = validate_dataset(x, q, n_in=self.n_in or np.shape(x)[-1], n_out=self.n_out or np.shape(q)[-1])
         t0 = time.perf_counter()
         scale = np.var(q, axis=0).sum() or 1.0
         mse_rad = float("nan")

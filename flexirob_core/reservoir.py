@@ -72,7 +72,15 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import LearnerError, TrainingCancelled
-from .learner import FitProgress, FitResult, Learner, ProgressCallback, register_learner, validate_dataset
+from .learner import (
+    FitProgress,
+    FitResult,
+    Learner,
+    ProgressCallback,
+    configure,
+    register_learner,
+    validate_dataset,
+)
 
 try:
     from ._reservoir_kernels import sweep_kernel as _sweep_kernel
@@ -184,12 +192,7 @@ class ReservoirLearner(Learner):
         self.backend = _resolve_backend(backend)
         # evaluate epoch e in a second thread during epoch e + 1's adapting sweep (numba only)
         self.overlap_epochs = (os.cpu_count() or 1) >= 2 if overlap_epochs is None else bool(overlap_epochs)
-        cfg = config or ReservoirConfig()
-        if overrides:
-            try:
-                cfg = dataclasses.replace(cfg, **overrides)
-            except TypeError as exc:
-                raise LearnerError(f"bad reservoir option: {exc}") from None
+        cfg = configure(config, ReservoirConfig, overrides, "reservoir")
         self.config = cfg.validated()
         self._init_weights()
         self._fitted = False

@@ -39,8 +39,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import LearnerError
-from .learner import register_learner
-from .online_learner import OnlineLearner
+from .learner import configure, register_learner
+from .online_learner import OnlineLearner, as_vector
 
 _GA_OFF = 10**9
 
@@ -86,15 +86,6 @@ class XcsfConfig:
         return self
 
 
-def _as_vector(v: np.ndarray, n: int | None, what: str) -> np.ndarray:
-    a = np.asarray(v, dtype=np.float64).reshape(-1)
-    if n is not None and a.shape != (n,):
-        raise LearnerError(f"xcsf: {what} must have {n} elements, got shape {np.shape(v)}")
-    if a.size == 0 or not np.all(np.isfinite(a)):
-        raise LearnerError(f"xcsf: {what} must be non-empty and finite (no NaN/inf)")
-    return a
-
-
 @register_learner
 class XcsfLearner(OnlineLearner):
     """XCSF with hyperrectangle conditions and RLS linear predictions (see the module docstring)."""
@@ -102,12 +93,7 @@ class XcsfLearner(OnlineLearner):
     name = "xcsf"
 
     def __init__(self, config: XcsfConfig | None = None, **overrides) -> None:
-        cfg = config or XcsfConfig()
-        if overrides:
-            try:
-                cfg = dataclasses.replace(cfg, **overrides)
-            except TypeError as exc:
-                raise LearnerError(f"bad xcsf option: {exc}") from None
+        cfg = configure(config, XcsfConfig, overrides, "xcsf")
         for f in ("x_min", "x_max"):
             if isinstance(getattr(cfg, f), list):
                 cfg = dataclasses.replace(cfg, **{f: tuple(getattr(cfg, f))})
@@ -147,8 +133,8 @@ class XcsfLearner(OnlineLearner):
         return self._n
 
     def update(self, x: np.ndarray, y: np.ndarray) -> None:
-        x = _as_vector(x, self.n_in, "x")
-        y = _as_vector(y, self.n_out, "y")
+        x = as_vector(x, self.n_in, "x", self.name)
+        y = as_vector(y, self.n_out, "y", self.name)
         if self.xcs is None:
             self.n_in, self.n_out = x.size, y.size
             self._build()
@@ -162,7 +148,7 @@ class XcsfLearner(OnlineLearner):
     def _check(self, x: np.ndarray) -> np.ndarray:
         if self.xcs is None or self._n == 0:
             raise LearnerError("xcsf: predict before any update")
-        return _as_vector(x, self.n_in, "x")
+        return as_vector(x, self.n_in, "x", self.name)
 
     def predict(self, x: np.ndarray) -> np.ndarray:
         """ŷ (n × n_out) for inputs x (n × n_in) (a static map: no state)."""
