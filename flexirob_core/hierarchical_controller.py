@@ -40,10 +40,10 @@ def damped_pinv(J: np.ndarray, sigma_min: float, lambda_max: float) -> np.ndarra
 
     λ² = (1 − (σ_min(J)/σ₀)²) λ_max² if σ_min(J) < σ₀, else 0 (Maciejewski & Klein's scheme).
     """
-    s = np.linalg.svd(J, compute_uv=False)
-    smallest = s[-1]
-    lam2 = 0.0 if smallest >= sigma_min else (1.0 - (smallest / sigma_min) ** 2) * lambda_max**2
     JJt = J @ J.T
+    # σ_min(J)² is the smallest eigenvalue of J Jᵀ (m×m, small): cheaper than an SVD of J.
+    smallest = float(np.sqrt(max(np.linalg.eigvalsh(JJt)[0], 0.0)))
+    lam2 = 0.0 if smallest >= sigma_min else (1.0 - (smallest / sigma_min) ** 2) * lambda_max**2
     return J.T @ np.linalg.inv(JJt + lam2 * np.eye(J.shape[0]))
 
 

@@ -66,6 +66,7 @@ def _run_posture(scene: Scene, points, posture=None, reset=None, label: str = ""
                  say: Progress = lambda m: None):
     """Execute the evaluation points on a fresh work cell; ``posture=None`` = the home posture."""
     cell = WorkCell(scene)
+    cell.collision_distance = False  # only contacts are counted
     try:
         home = cell.robot.home.copy()
         source = posture if posture is not None else (lambda x: home)

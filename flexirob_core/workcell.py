@@ -72,6 +72,9 @@ class WorkCell:
             "wrist": Handle(HandlePoint(self.robot.spec.wrist_frame), self.robot.spec.wrist_frame),
         }
         self.executor = None  # an Executor while one runs (see execution.py)
+        #: Also compute the minimum link–obstacle distance each cycle (the UI shows it; the
+        #: headless evaluation only counts contacts and switches it off).
+        self.collision_distance = True
         self.collision: CollisionReport = self.monitor.check(q0)
         self._steps = 0
         self.state: JointState = self.plant.state()
@@ -145,7 +148,7 @@ class WorkCell:
         self.plant.step(mode.torque(self.robot, s.q, s.dq))
         self._steps += 1
         if self._steps % self.CYCLE_STEPS == 0:
-            self.collision = self.monitor.check(self.plant.state().q)
+            self.collision = self.monitor.check(self.plant.state().q, with_distance=self.collision_distance)
 
     def run(self, seconds: float) -> None:
         self.step(int(round(seconds / self.plant.dt)))
