@@ -101,7 +101,7 @@ class CollisionMonitor:
     """Check the robot at joint angles q against a fixed set of obstacles.
 
     ``ignore`` lists (link, obstacle) pairs that are always in contact by construction and
-    are not collisions (by default the robot base standing on the table).
+    are not collisions (always ignored: the base and the first moving link against the table).
     """
 
     def __init__(
@@ -122,8 +122,11 @@ class CollisionMonitor:
             geometry = obstacle_geometry(ob.shape, ob.size)
             pose = fcl.Transform(np.asarray(ob.rotation(), float), np.asarray(ob.position, float))
             self._obstacles.append(_Body(ob.name, geometry, fcl.CollisionObject(geometry, pose)))
-        base = robot.link_names[0]
-        self.ignore: set[tuple[str, str]] = set(ignore) | {(base, "table")}
+        # The base stands on the table, and the first moving link only turns about the
+        # vertical axis above it: their (constant) contact or distance to the table top says
+        # nothing about a posture and would mask every other clearance.
+        base, first = robot.link_names[0], robot.link_names[1]
+        self.ignore: set[tuple[str, str]] = set(ignore) | {(base, "table"), (first, "table")}
         self._names = {id(b.geometry): b.name for b in self._links + self._obstacles}
         self._is_link = {id(b.geometry) for b in self._links}
         self._obstacle_manager = fcl.DynamicAABBTreeCollisionManager()

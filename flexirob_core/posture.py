@@ -163,13 +163,8 @@ def posture_candidates(robot: RobotModel, monitor: CollisionMonitor, x: np.ndarr
 
 
 def scene_monitor(robot: RobotModel, scene: Scene) -> CollisionMonitor:
-    """Collision monitor for the scene's obstacles and table.
-
-    Besides the base, the first moving link is ignored against the table: it only turns about
-    the vertical axis, so its (constant, 4 cm on the LWR) distance to the table top says nothing
-    about a posture and would otherwise mask every other clearance.
-    """
-    return CollisionMonitor(robot, scene.collision_objects, ignore=[(robot.link_names[1], "table")])
+    """Collision monitor for the scene's obstacles and table."""
+    return CollisionMonitor(robot, scene.collision_objects)
 
 
 def _training_area(scene: Scene, area_name: str):
