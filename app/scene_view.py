@@ -49,6 +49,7 @@ class SceneView:
         self.rate_hz = rate_hz
         self.frame_times: list[float] = []  # wall times of recent frames (for the status line)
         self._stop = threading.Event()
+        self._wake = threading.Event()  # set when a drag target has been applied (see _loop)
         self._scene_id = None
         self._sample_version = None
         self._traj_key = None
@@ -101,6 +102,12 @@ class SceneView:
                 client = event.client or self.server.get_clients().get(event.client_id)
                 if client is not None:
                     client.add_notification("Robot busy", str(exc), color="orange", auto_close_seconds=6.0)
+
+        @h.on_update
+        async def _(event: viser.TransformControlsEvent) -> None:
+            # Async: viser awaits this in its event loop as the message arrives (the trace's
+            # "recv"); the sync callback below runs later on viser's thread pool.
+            app.trace.received(name)
 
         @h.on_update
         def _(event: viser.TransformControlsEvent) -> None:
@@ -157,7 +164,11 @@ class SceneView:
         self._stop.set()
 
     def _loop(self) -> None:
+        """Render at ``rate_hz`` on a fixed schedule; a drag target the simulation has just
+        applied wakes the loop early (no sooner than half a period after the last frame), so
+        the page sees the arm respond without waiting for the next tick."""
         period = 1.0 / self.rate_hz
+        self.app.trace.on_force = self._wake.set
         next_t = time.perf_counter()
         while not self._stop.is_set():
             try:
@@ -165,11 +176,21 @@ class SceneView:
             except Exception as exc:  # keep rendering; report once per kind
                 self.app.say(f"render error: {type(exc).__name__}: {exc}")
                 time.sleep(0.5)
-            now = time.perf_counter()
-            self.frame_times.append(now)
+            last = time.perf_counter()
+            self.frame_times.append(last)
             del self.frame_times[:-60]
-            next_t = max(next_t + period, now)
-            time.sleep(max(0.0, next_t - now))
+            next_t += period
+            if last - next_t > period:  # more than a frame behind: drop the backlog
+                next_t = last
+            while not self._stop.is_set():
+                remaining = next_t - time.perf_counter()
+                if remaining <= 0:
+                    break
+                if self._wake.wait(remaining):
+                    self._wake.clear()
+                    next_t = max(last + 0.5 * period, time.perf_counter())  # the schedule shifts
+                    time.sleep(max(0.0, next_t - time.perf_counter()))
+                    break
 
     @property
     def fps(self) -> float:
@@ -182,12 +203,14 @@ class SceneView:
             self._scene_id = app.cell
             self._draw_scene()
         snap = app.snapshot()
+        sent_q = False
         with self.server.atomic():
             # Send joint updates only when the arm moved; the red overlay only while something collides.
             if self._last_q is None or np.max(np.abs(snap.q - self._last_q)) > 1e-5:
                 self.robot.update_cfg(snap.q)
                 self._last_q = snap.q.copy()
                 self._red_stale = True
+                sent_q = True
             if snap.colliding_links and self._red_stale:
                 self.robot_red.update_cfg(snap.q)
                 self._red_stale = False
@@ -223,6 +246,8 @@ class SceneView:
             self._draw_samples(snap)
             self._draw_trajectories()
             self._draw_waypoints()
+        if sent_q:
+            app.trace.update_sent()
 
     def _draw_samples(self, snap) -> None:
         key = (snap.version, tuple(snap.area_sizes), snap.recording, snap.recording_count)

@@ -25,6 +25,7 @@ from .scene_view import SceneView
 from .tablet import TabletServer
 from .teaching_app import TeachingApp
 
+PERF_EVERY_S = 2.0  # how often the performance line under the panels is refreshed
 HOME_CAMERA = dict(position=(-0.9, -1.2, 1.1), look_at=(0.35, 0.0, 0.3), fov=0.8)  # fov: vertical, rad
 
 
@@ -95,13 +96,20 @@ def start(scene: str = "A", host: str = "127.0.0.1", port: int = 8080, tablet_po
         app.client_left(client.client_id)
 
     def gui_loop() -> None:
+        # Panels send only what changed; the performance line changes every time, so it goes
+        # out every PERF_EVERY_S (each GUI message costs the page a React re-render).
+        perf_t = 0.0
         while True:
             try:
                 status = app.status()
                 for p in panels:
                     p.refresh(status)
-                perf.content = (f"<small>render {view.fps:.0f} Hz · simulation ×{app.sim_rate:.2f} real time · "
-                                f"{len(server.get_clients())} tab(s)</small>")
+                if time.monotonic() - perf_t >= PERF_EVERY_S:
+                    perf_t = time.monotonic()
+                    text = (f"<small>render {view.fps:.0f} Hz · simulation ×{app.sim_rate:.2f} real time · "
+                            f"{len(server.get_clients())} tab(s)</small>")
+                    if text != perf.content:
+                        perf.content = text
             except Exception as exc:  # never let the GUI loop die
                 print(f"flexirob serve: GUI refresh error: {type(exc).__name__}: {exc}", file=sys.stderr)
             time.sleep(0.2)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import io
 import os
+import sys
 import tempfile
 import threading
 import time
@@ -41,9 +42,12 @@ from flexirob_core.trajectory import DrawingPlane, Path as TaskPath
 from flexirob_core.training_worker import TrainingWorker
 from flexirob_core.workcell import WorkCell
 
+from .drag_trace import DragTrace
+
 AUTOSAVE_NAME = "last.flexirob"
 SESSION_SUFFIX = ".flexirob"
 SIM_CHUNK_MS = 10
+TRAINING_NICE = 10  # the training process yields the CPU to the UI (simulation, render loop, browser)
 
 
 class AppError(FlexirobError):
@@ -134,6 +138,7 @@ class TeachingApp:
         self.waypoints: list[np.ndarray] = []
         self.drag_owner: int | None = None
         self._dragging: set[str] = set()
+        self.trace = DragTrace()  # where a drag's time goes (status "drag_trace", the benchmark)
         self._version = 0
         self._stop = threading.Event()
         self._sim_thread: threading.Thread | None = None
@@ -190,6 +195,8 @@ class TeachingApp:
                     cell.step(SIM_CHUNK_MS)
                     self._after_steps()
                     rate_sim += SIM_CHUNK_MS / 1000.0
+            if behind > 0:
+                self.trace.chunk_done()
             now = time.perf_counter()
             if now - rate_t >= 1.0:
                 self.sim_rate, rate_t, rate_sim = rate_sim / (now - rate_t), now, 0.0
@@ -370,6 +377,7 @@ class TeachingApp:
             if self.drag_owner != client_id or handle not in self._dragging:
                 return False
             self.cell.set_handle(handle, np.asarray(target, float))
+            self.trace.target_set(handle)
             return True
 
     def drag_end(self, client_id: int, handle: str) -> None:
@@ -453,7 +461,7 @@ class TeachingApp:
                 self.cell.interaction.start_training()
             except CommandRefused as exc:
                 raise AppError(str(exc)) from None
-            self._worker = worker.start()
+            self._worker = _start_niced(worker, TRAINING_NICE)
             self.training = TrainingState(state="running", max_epochs=int(self.max_epochs or 0), samples=len(x))
         self.say(f"training {self.learner_name} on {len(x)} samples in the background")
         self._notify("training")
@@ -616,6 +624,7 @@ class TeachingApp:
                 "waypoints": [w.tolist() for w in self.waypoints],
                 "planes": {n: {"width": p.width, "height": p.height} for n, p in self.planes.items()},
                 "sim_rate": self.sim_rate,
+                "drag_trace": self.trace.summary(),
                 "messages": self.messages[-8:],
                 "mode_history": [e.to_mode for e in self.cell.recorder.events if e.kind == "mode"][-12:],
                 **self.extra_status(),
@@ -633,6 +642,44 @@ class TeachingApp:
                 listener(kind)
             except Exception:  # a broken listener must not stop the simulation
                 pass
+
+
+def _start_niced(worker: TrainingWorker, nice: int) -> TrainingWorker:
+    """Start the worker's process at a lower CPU priority than ours.
+
+    On Linux the nice value belongs to a thread and a forked child inherits its parent
+    thread's: start the process from a short-lived thread that lowered its own priority, so
+    the child and every thread it makes (numpy's BLAS pool) run niced from the first
+    instruction. Elsewhere, renice the child right after it started."""
+    if not hasattr(os, "setpriority"):
+        return worker.start()
+    if sys.platform.startswith("linux"):
+        error: list[BaseException] = []
+
+        def run() -> None:
+            try:
+                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice)
+            except OSError:
+                pass
+            try:
+                worker.start()
+            except BaseException as exc:  # re-raised in the caller
+                error.append(exc)
+
+        t = threading.Thread(target=run, name="flexirob-train-start")
+        t.start()
+        t.join()
+        if error:
+            raise error[0]
+        return worker
+    worker.start()
+    pid = getattr(getattr(worker, "_proc", None), "pid", None)
+    if pid:
+        try:
+            os.setpriority(os.PRIO_PROCESS, pid, nice)
+        except OSError:
+            pass
+    return worker
 
 
 def _finite(obj):

@@ -1,10 +1,14 @@
 """Train panel: start the background worker, progress bar, live MSE plot, cancel."""
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import viser.uplot as uplot
 
 from . import run_command
+
+PLOT_EVERY_S = 1.0
 
 
 class TrainPanel:
@@ -25,6 +29,7 @@ class TrainPanel:
         self.start.on_click(lambda e: run_command(e, app.start_training))
         self.cancel.on_click(lambda e: run_command(e, app.cancel_training))
         self._n = -1
+        self._plot_t = 0.0
         self._text = None
 
     def refresh(self, status: dict) -> None:
@@ -33,8 +38,10 @@ class TrainPanel:
         self.cancel.disabled = not running
         self.start.disabled = running
         hist = self.app.training.history
-        if len(hist) != self._n:
+        # The plot carries the whole history: at most PLOT_EVERY_S while training runs.
+        if len(hist) != self._n and (not running or time.monotonic() - self._plot_t >= PLOT_EVERY_S):
             self._n = len(hist)
+            self._plot_t = time.monotonic()
             if hist:
                 self.plot.data = (np.arange(1, len(hist) + 1, dtype=float), np.asarray(hist, float))
             self.progress.value = 100.0 * t["epoch"] / t["max_epochs"] if t["max_epochs"] else 0.0
