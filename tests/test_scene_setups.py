@@ -3,7 +3,8 @@
 (a) baseline: null space pulled toward the fixed home posture collides in ≥ 1 area per setup;
 (b) every training area is teachable from its reference posture (constraint kept, ≥ 1 cm);
 (c) A–C: a joint-space blend of the left and right reference postures, as a learned network
-    would produce, stays collision free through the interpolation area (D: reported only).
+    would produce, stays collision free through the interpolation area; in D it collides, and
+    D*'s middle area makes it collide less.
 25 seeded points per area; the whole module runs in ~15 s.
 """
 from __future__ import annotations
@@ -123,3 +124,12 @@ def test_blend_collides_in_d(name: str) -> None:
     interpolation area, a naive joint-space blend of the taught postures hits the posts."""
     bad, worst = _blend_collisions(name)
     assert bad >= 1, f"{name}: no blended posture collides — the setup does not make interpolation hard"
+
+
+def test_middle_area_helps_in_dstar() -> None:
+    """D*'s middle area (elbow up, which passes over the short posts) must make the blend through
+    the interpolation area clearly better than D's left/right-only blend (measured 7 vs 3 of 25;
+    the executed pipeline: 30 vs 3 of 50 trajectories)."""
+    bad_d, _ = _blend_collisions("D")
+    bad_dstar, _ = _blend_collisions("D*")
+    assert bad_dstar < bad_d, f"D* blend collides at {bad_dstar}/25, D at {bad_d}/25"
