@@ -133,7 +133,7 @@ def latencies(page, server, client, n: int, keep_training: bool = False) -> dict
     """Drag-to-motion latency, split into its stages (see the module docstring)."""
     stages = {k: [] for k in ("mouse_move_call", "to_pointermove", "pointermove_to_send", "send_to_recv",
                               "recv_to_set", "set_to_force", "force_to_sent", "sent_to_page",
-                              "to_force", "to_sent", "to_motion")}
+                              "to_force", "to_force_polled", "to_sent", "to_motion")}
     training_samples = 0
     for i in range(n):
         server.wait_for(lambda s: s["drag_owner"] is None and max(s["forces"].values()) < 0.5, 10, "release")
@@ -152,13 +152,16 @@ def latencies(page, server, client, n: int, keep_training: bool = False) -> dict
         t0 = time.time()
         page.mouse.move(x, y)
         stages["mouse_move_call"].append(time.time() - t0)
-        rec = t_motion = None
-        while time.time() - t0 < 3.0 and (t_motion is None or rec is None):
+        rec = t_motion = t_force = None
+        traced = "drag_trace" in server.status()  # (a server from before the trace: polled force only)
+        while time.time() - t0 < 3.0 and (t_motion is None or (traced and rec is None)):
             st = server.status()
             now = time.time()
+            if t_force is None and st["forces"]["hand"] > 0.5:
+                t_force = now
             if t_motion is None and np.linalg.norm(np.array(st["hand"]) - hand0) >= 0.001:
                 t_motion = now
-            if rec is None:
+            if rec is None and traced:
                 rec = next((r for r in st["drag_trace"]["recent"] if r["recv"] >= t0 and "sent" in r), None)
             time.sleep(0.01)
         training_samples += st["training"]["state"] == "running"
@@ -166,9 +169,13 @@ def latencies(page, server, client, n: int, keep_training: bool = False) -> dict
         page.mouse.up()
         if t_motion is not None:
             stages["to_motion"].append(t_motion - t0)
+        if t_force is not None:
+            stages["to_force_polled"].append(t_force - t0)
+        t_move = _first_after(js[0], t0)
+        if t_move is not None:
+            stages["to_pointermove"].append(t_move - t0)
         if rec is None:
             continue
-        t_move = _first_after(js[0], t0)
         t_send = _first_after(js[1], t0)
         t_page = _first_after(js[2], rec["sent"])
         stages["to_force"].append(rec["force"] - t0)
@@ -176,20 +183,19 @@ def latencies(page, server, client, n: int, keep_training: bool = False) -> dict
         for a, b in (("recv", "set"), ("set", "force"), ("force", "sent")):
             stages[f"{a}_to_{b}"].append(rec[b] - rec[a])
         if t_move is not None:
-            stages["to_pointermove"].append(t_move - t0)
             if t_send is not None:
                 stages["pointermove_to_send"].append(t_send - t_move)
         if t_send is not None:
             stages["send_to_recv"].append(rec["recv"] - t_send)
         if t_page is not None:
             stages["sent_to_page"].append(t_page - rec["sent"])
-    out = {"n": n, "missed": n - len(stages["to_sent"])}
+    out = {"n": n, "missed": n - len(stages["to_motion"])}
     if keep_training:
         out["samples_while_training"] = training_samples
     for k, v in stages.items():
         ms = [1000.0 * x for x in v]
         out[f"{k}_ms_median"] = pct(ms, 50)
-        if k in ("to_force", "to_sent", "to_motion", "to_pointermove"):
+        if k in ("to_force", "to_force_polled", "to_sent", "to_motion", "to_pointermove"):
             out[f"{k}_ms_p90"] = pct(ms, 90)
     return out
 
