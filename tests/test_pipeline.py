@@ -117,3 +117,15 @@ def test_cli_reproduce_json_contract(tmp_path, capsys):
         a = d["areas"][name]
         assert {"error_mm_mean", "error_mm_std", "collisions", "trajectories", "baseline_collisions"} <= set(a)
     assert (figures / "setup_D.png").stat().st_size > 10_000
+
+
+def test_a_middle_area_reduces_interpolation_collisions_in_d():
+    """The paper's D → D* argument: a third, middle training area helps where D's interpolation
+    fails. Here D must actually be hard (some collisions) and D* no worse (in fact far better)."""
+    results = {}
+    for setup in ("D", "D*"):
+        session = pipeline.teach(setup, seed=0)
+        pipeline.train(session, "reservoir", seed=0)
+        results[setup] = pipeline.evaluate(session, seed=0, baseline=False)["areas"]["interpolation"]["collisions"]
+    assert results["D"] >= 5, results
+    assert results["D*"] < results["D"], results
