@@ -16,13 +16,11 @@ Robotics lives in :mod:`flexirob_core`; this module only wires it up.
 """
 from __future__ import annotations
 
-import io
 import os
 import sys
 import tempfile
 import threading
 import time
-import tomllib
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -35,7 +33,7 @@ from flexirob_core.interaction_controller import CommandRefused, Mode
 from flexirob_core.learner import FitProgress, Learner
 from flexirob_core.pipeline import scene_from_session, trained_learner
 from flexirob_core.recorder import Recorder
-from flexirob_core.scene import Scene, load_scene, parse_scene, scene_path
+from flexirob_core.scene import Scene, load_scene, scene_path
 from flexirob_core.session import Session, load_session, save_session
 from flexirob_core.session_journal import SessionJournal
 from flexirob_core.trajectory import DrawingPlane, Path as TaskPath
@@ -334,7 +332,11 @@ class TeachingApp:
             path.write_bytes(data)
             session = load_session(path)  # validates everything, raises SessionError
             try:
-                scene = scene_from_session(session) if session.scene_text else load_scene(scene_path(session.scene_name))
+                # Rebuilding the scene and the network validates them before anything changes.
+                if session.scene_text:
+                    scene_from_session(session)
+                else:
+                    load_scene(scene_path(session.scene_name))
                 if session.model is not None and session.learner_name:
                     trained_learner(session)
             except FlexirobError as exc:

@@ -33,7 +33,6 @@ import argparse
 import json
 import os
 import platform
-import statistics
 import sys
 import tempfile
 import time
@@ -45,7 +44,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from tests.browser.helpers import (HANDLE_SCALE, ServerProcess, canvas_size, handle_grip, launch,  # noqa: E402
-                                   open_viewer, project)
+                                   project)
 
 COUNTER = """
 (() => {

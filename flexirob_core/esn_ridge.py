@@ -26,11 +26,14 @@ from .learner import (
     FitResult,
     Learner,
     ProgressCallback,
+    checked_arrays,
     configure,
+    fit_result_from_json,
+    fit_result_to_json,
     register_learner,
     validate_dataset,
 )
-from .reservoir import Normaliser, _checked_arrays, _result_from_json, _result_to_json
+from .normaliser import Normaliser
 
 
 @dataclass(frozen=True)
@@ -139,7 +142,7 @@ class EsnRidgeLearner(Learner):
     def export_params(self) -> tuple[dict, dict[str, np.ndarray]]:
         config = {"learner": self.name, "config": dataclasses.asdict(self.config), "fitted": self._fitted}
         if self.result is not None:
-            config["result"] = _result_to_json(self.result)
+            config["result"] = fit_result_to_json(self.result)
         arrays = {"w_in": self.w_in, "w": self.w, "w_out": self.w_out,
                   "x_centre": self.norm_x.centre, "x_half_range": self.norm_x.half_range,
                   "q_centre": self.norm_q.centre, "q_half_range": self.norm_q.half_range}
@@ -154,7 +157,7 @@ class EsnRidgeLearner(Learner):
         self = cls.__new__(cls)
         self.config = cfg.validated()
         n = cfg.n_reservoir
-        got = _checked_arrays(arrays, {
+        got = checked_arrays(arrays, {
             "w_in": (n, 1 + cls.n_in), "w": (n, n), "w_out": (cls.n_out, 1 + cls.n_in + n),
             "x_centre": (cls.n_in,), "x_half_range": (cls.n_in,),
             "q_centre": (cls.n_out,), "q_half_range": (cls.n_out,)})
@@ -162,6 +165,6 @@ class EsnRidgeLearner(Learner):
         self.norm_x = Normaliser(got["x_centre"], got["x_half_range"])
         self.norm_q = Normaliser(got["q_centre"], got["q_half_range"])
         self._fitted = bool(config.get("fitted", True))
-        self.result = _result_from_json(config["result"]) if "result" in config else None
+        self.result = fit_result_from_json(config["result"]) if "result" in config else None
         self.reset()
         return self

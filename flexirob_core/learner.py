@@ -11,6 +11,7 @@ sequence from a reset state. Parameters export as a JSON-able ``dict`` of config
 """
 from __future__ import annotations
 
+import dataclasses
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Callable, ClassVar
@@ -140,6 +141,34 @@ def configure(config, default_cls: type, overrides: dict, learner: str):
         except TypeError as exc:
             raise LearnerError(f"bad {learner} option: {exc}") from None
     return cfg
+
+
+def checked_arrays(arrays: dict[str, np.ndarray], shapes: dict[str, tuple[int, ...]]) -> dict[str, np.ndarray]:
+    """Copies of the named arrays as float64, checked for presence, shape and finiteness."""
+    out = {}
+    for key, shape in shapes.items():
+        if key not in arrays:
+            raise LearnerError(f"parameter array {key!r} is missing")
+        a = np.asarray(arrays[key])
+        if a.shape != shape:
+            raise LearnerError(f"parameter array {key!r} has shape {a.shape}, expected {shape}")
+        if not np.issubdtype(a.dtype, np.number) or not np.all(np.isfinite(a)):
+            raise LearnerError(f"parameter array {key!r} is not finite numbers")
+        out[key] = np.array(a, dtype=np.float64)
+    return out
+
+
+def fit_result_to_json(r: FitResult) -> dict:
+    d = dataclasses.asdict(r)
+    d["mse_history"] = list(r.mse_history)
+    return d
+
+
+def fit_result_from_json(d: dict) -> FitResult:
+    try:
+        return FitResult(**{**d, "mse_history": tuple(d.get("mse_history", ()))})
+    except TypeError as exc:
+        raise LearnerError(f"bad fit result in parameters: {exc}") from None
 
 
 _REGISTRY: dict[str, type[Learner]] = {}

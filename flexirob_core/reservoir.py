@@ -77,10 +77,14 @@ from .learner import (
     FitResult,
     Learner,
     ProgressCallback,
+    checked_arrays,
     configure,
+    fit_result_from_json,
+    fit_result_to_json,
     register_learner,
     validate_dataset,
 )
+from .normaliser import Normaliser
 
 try:
     from ._reservoir_kernels import sweep_kernel as _sweep_kernel
@@ -138,27 +142,6 @@ class ReservoirConfig:
         if not self.gain_init > 0:
             raise LearnerError("gain_init must be > 0")
         return self
-
-
-class Normaliser:
-    """Per-dimension affine map [min, max] → [−1, 1]: z = (v − centre) / half_range."""
-
-    def __init__(self, centre: np.ndarray, half_range: np.ndarray) -> None:
-        self.centre = np.asarray(centre, dtype=np.float64)
-        self.half_range = np.asarray(half_range, dtype=np.float64)
-
-    @classmethod
-    def fit(cls, v: np.ndarray) -> "Normaliser":
-        lo, hi = v.min(axis=0), v.max(axis=0)
-        half = (hi - lo) / 2.0
-        half = np.where(half < 0.5e-9, 1.0, half)  # constant dimension: avoid dividing by 0
-        return cls((hi + lo) / 2.0, half)
-
-    def forward(self, v: np.ndarray) -> np.ndarray:
-        return (v - self.centre) / self.half_range
-
-    def inverse(self, z: np.ndarray) -> np.ndarray:
-        return z * self.half_range + self.centre
 
 
 def _sparse_uniform(rng: np.random.Generator, shape: tuple[int, int], density: float, r: float) -> np.ndarray:
@@ -422,7 +405,7 @@ class ReservoirLearner(Learner):
     def export_params(self) -> tuple[dict, dict[str, np.ndarray]]:
         config = {"learner": self.name, "config": dataclasses.asdict(self.config), "fitted": self._fitted}
         if self.result is not None:
-            config["result"] = _result_to_json(self.result)
+            config["result"] = fit_result_to_json(self.result)
         arrays = {
             "w_inp": self.w_inp, "w_res": self.w_res, "w_fb": self.w_fb, "w_out": self.w_out,
             "gain": self.gain, "bias": self.bias,
@@ -442,7 +425,7 @@ class ReservoirLearner(Learner):
         shapes = {"w_inp": (n, cls.n_in), "w_res": (n, n), "w_fb": (n, cls.n_out), "w_out": (cls.n_out, n),
                   "gain": (n,), "bias": (n,), "x_centre": (cls.n_in,), "x_half_range": (cls.n_in,),
                   "q_centre": (cls.n_out,), "q_half_range": (cls.n_out,)}
-        got = _checked_arrays(arrays, shapes)
+        got = checked_arrays(arrays, shapes)
         self.w_inp, self.w_res, self.w_fb, self.w_out = got["w_inp"], got["w_res"], got["w_fb"], got["w_out"]
         self.gain, self.bias = got["gain"], got["bias"]
         self.norm_x = Normaliser(got["x_centre"], got["x_half_range"])
@@ -450,7 +433,7 @@ class ReservoirLearner(Learner):
         self._refresh_sparse()
         self._fitted = bool(config.get("fitted", True))
         if "result" in config:
-            self.result = _result_from_json(config["result"])
+            self.result = fit_result_from_json(config["result"])
         self.reset()
         return self
 
@@ -465,30 +448,3 @@ def _resolve_backend(backend: str) -> str:
         raise LearnerError("backend 'numba' needs the numba package (pip install numba)")
     return backend
 
-
-def _checked_arrays(arrays: dict[str, np.ndarray], shapes: dict[str, tuple[int, ...]]) -> dict[str, np.ndarray]:
-    """Copies of the named arrays as float64, checked for presence, shape and finiteness."""
-    out = {}
-    for key, shape in shapes.items():
-        if key not in arrays:
-            raise LearnerError(f"parameter array {key!r} is missing")
-        a = np.asarray(arrays[key])
-        if a.shape != shape:
-            raise LearnerError(f"parameter array {key!r} has shape {a.shape}, expected {shape}")
-        if not np.issubdtype(a.dtype, np.number) or not np.all(np.isfinite(a)):
-            raise LearnerError(f"parameter array {key!r} is not finite numbers")
-        out[key] = np.array(a, dtype=np.float64)
-    return out
-
-
-def _result_to_json(r: FitResult) -> dict:
-    d = dataclasses.asdict(r)
-    d["mse_history"] = list(r.mse_history)
-    return d
-
-
-def _result_from_json(d: dict) -> FitResult:
-    try:
-        return FitResult(**{**d, "mse_history": tuple(d.get("mse_history", ()))})
-    except TypeError as exc:
-        raise LearnerError(f"bad fit result in parameters: {exc}") from None

@@ -4,7 +4,6 @@ server set, and drag transform-control handles with the mouse."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import socket
 import subprocess

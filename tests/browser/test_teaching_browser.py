@@ -14,8 +14,8 @@ import time
 import numpy as np
 import pytest
 
-from .helpers import (ARTIFACTS, ROOT, ServerProcess, canvas_size, drag_handle, handle_grip, launch, not_blank,
-                      open_viewer, project)
+from .helpers import (ARTIFACTS, ROOT, ServerProcess, canvas_size, drag_handle, launch, not_blank,
+                      open_viewer)
 
 pytestmark = pytest.mark.browser
 sync_api = pytest.importorskip("playwright.sync_api")
