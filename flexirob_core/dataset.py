@@ -55,6 +55,8 @@ def load_dataset(path: str | Path) -> Dataset:
     if not p.is_file():
         raise DatasetError(f"{p}: no such file")
     if p.suffix.lower() == ".npz":
+        if not zipfile.is_zipfile(p):  # numpy would call any other file "pickled data"
+            raise DatasetError(f"{p}: not an .npz file (not a zip archive of arrays)")
         try:
             with np.load(p, allow_pickle=False) as f:
                 missing = [k for k in ("x", "q") if k not in f.files]

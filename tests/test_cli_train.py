@@ -57,7 +57,7 @@ def test_bad_files_and_values(dataset, tmp_path, capsys):
     np.savez(tmp_path / "short.npz", x=x[:5], q=q[:5])
     (tmp_path / "data.txt").write_text("1 2 3")
     assert "no such file" in _one_line_error(capsys, ["train", str(tmp_path / "missing.npz"), "--out", out])
-    assert "not a readable" in _one_line_error(capsys, ["train", str(garbage), "--out", out])
+    assert "not an .npz file" in _one_line_error(capsys, ["train", str(garbage), "--out", out])
     assert "NaN" in _one_line_error(capsys, ["train", str(tmp_path / "nan.npz"), "--out", out])
     assert "not a dataset" in _one_line_error(capsys, ["train", str(tmp_path / "noq.npz"), "--out", out])
     assert "too few" in _one_line_error(capsys, ["train", str(tmp_path / "short.npz"), "--out", out])
