@@ -58,7 +58,11 @@ def make_tablet_app(app) -> Starlette:
             speed = float(data.get("speed", 0.1))
             if not math.isfinite(speed):
                 raise ValueError("speed must be a number")
-        except (ValueError, KeyError, TypeError) as exc:
+        except json.JSONDecodeError:
+            return JSONResponse({"ok": False, "error": "bad stroke: the request body is not JSON"}, status_code=400)
+        except KeyError as exc:
+            return JSONResponse({"ok": False, "error": f"bad stroke: missing field {exc}"}, status_code=400)
+        except (ValueError, TypeError) as exc:
             return JSONResponse({"ok": False, "error": f"bad stroke: {exc}"}, status_code=400)
         try:
             record = await run_in_threadpool(app.execute_stroke, np.clip(uv, 0.0, 1.0), plane, speed)
