@@ -141,8 +141,6 @@ class IssgprLearner(OnlineLearner):
 
     def __init__(self, config: IssgprConfig | None = None, **overrides) -> None:
         cfg = configure(config, IssgprConfig, overrides, "issgpr")
-        if isinstance(cfg.length_scale, list):
-            cfg = dataclasses.replace(cfg, length_scale=tuple(cfg.length_scale))
         self.config = cfg.validated()
         self.n_in, self.n_out = cfg.n_in, cfg.n_out
         self._n = 0
@@ -249,10 +247,7 @@ class IssgprLearner(OnlineLearner):
     @classmethod
     def import_params(cls, config: dict, arrays: dict[str, np.ndarray]) -> "IssgprLearner":
         try:
-            cfg = dict(config["config"])
-            if isinstance(cfg.get("length_scale"), list):
-                cfg["length_scale"] = tuple(cfg["length_scale"])
-            self = cls(IssgprConfig(**cfg))
+            self = cls(**dict(config["config"]))
             n = int(config.get("n_updates", 0))
         except (KeyError, TypeError, ValueError) as exc:
             raise LearnerError(f"bad issgpr parameters: {exc}") from None

@@ -132,10 +132,10 @@ def configure(config, default_cls: type, overrides: dict, learner: str):
 
     An unknown option becomes a :class:`LearnerError` naming the learner, not a TypeError.
     """
-    import dataclasses
-
     cfg = config or default_cls()
     if overrides:
+        # JSON (session files, exported parameters) has lists where the frozen configs keep tuples.
+        overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()}
         try:
             cfg = dataclasses.replace(cfg, **overrides)
         except TypeError as exc:

@@ -320,9 +320,6 @@ class LwprLearner(OnlineLearner):
 
     def __init__(self, config: LwprConfig | None = None, **overrides) -> None:
         cfg = configure(config, LwprConfig, overrides, "lwpr")
-        for f in ("norm_in", "norm_out"):
-            if isinstance(getattr(cfg, f), list):
-                cfg = dataclasses.replace(cfg, **{f: tuple(getattr(cfg, f))})
         self.config = cfg.validated()
         self.n_in, self.n_out = cfg.n_in, cfg.n_out
         self._n = 0
@@ -391,11 +388,7 @@ class LwprLearner(OnlineLearner):
     @classmethod
     def import_params(cls, config: dict, arrays: dict[str, np.ndarray]) -> "LwprLearner":
         try:
-            cfg = dict(config["config"])
-            for f in ("norm_in", "norm_out"):
-                if isinstance(cfg.get(f), list):
-                    cfg[f] = tuple(cfg[f])
-            self = cls(LwprConfig(**cfg))
+            self = cls(**dict(config["config"]))
             self._n = int(config.get("n_updates", 0))
         except (KeyError, TypeError, ValueError) as exc:
             raise LearnerError(f"bad lwpr parameters: {exc}") from None

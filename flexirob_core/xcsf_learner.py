@@ -94,9 +94,6 @@ class XcsfLearner(OnlineLearner):
 
     def __init__(self, config: XcsfConfig | None = None, **overrides) -> None:
         cfg = configure(config, XcsfConfig, overrides, "xcsf")
-        for f in ("x_min", "x_max"):
-            if isinstance(getattr(cfg, f), list):
-                cfg = dataclasses.replace(cfg, **{f: tuple(getattr(cfg, f))})
         self.config = cfg.validated()
         self.n_in, self.n_out = cfg.n_in, cfg.n_out
         self._n = 0
@@ -212,11 +209,7 @@ class XcsfLearner(OnlineLearner):
     @classmethod
     def import_params(cls, config: dict, arrays: dict[str, np.ndarray]) -> "XcsfLearner":
         try:
-            cfg = dict(config["config"])
-            for f in ("x_min", "x_max"):
-                if isinstance(cfg.get(f), list):
-                    cfg[f] = tuple(cfg[f])
-            self = cls(XcsfConfig(**cfg))
+            self = cls(**dict(config["config"]))
             self._n = int(config.get("n_updates", 0))
         except (KeyError, TypeError, ValueError) as exc:
             raise LearnerError(f"bad xcsf parameters: {exc}") from None
