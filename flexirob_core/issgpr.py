@@ -246,11 +246,7 @@ class IssgprLearner(OnlineLearner):
 
     @classmethod
     def import_params(cls, config: dict, arrays: dict[str, np.ndarray]) -> "IssgprLearner":
-        try:
-            self = cls(**dict(config["config"]))
-            n = int(config.get("n_updates", 0))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise LearnerError(f"bad issgpr parameters: {exc}") from None
+        self, n = cls._rebuild(config)
         if not arrays:
             return self
         d, ni, no = self.config.n_features, self.n_in, self.n_out

@@ -387,11 +387,7 @@ class LwprLearner(OnlineLearner):
 
     @classmethod
     def import_params(cls, config: dict, arrays: dict[str, np.ndarray]) -> "LwprLearner":
-        try:
-            self = cls(**dict(config["config"]))
-            self._n = int(config.get("n_updates", 0))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise LearnerError(f"bad lwpr parameters: {exc}") from None
+        self, self._n = cls._rebuild(config)
         for j, s in enumerate(self.sets):
             k_rf = None
             for k, code in _FIELDS.items():

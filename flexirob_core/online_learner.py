@@ -54,6 +54,14 @@ class OnlineLearner(Learner):
     def n_updates(self) -> int:
         """How many samples the learner has seen (0 = empty model)."""
 
+    @classmethod
+    def _rebuild(cls, config: dict) -> tuple["OnlineLearner", int]:
+        """A fresh learner from exported ``config`` and its update count (arrays not yet loaded)."""
+        try:
+            return cls(**dict(config["config"])), int(config.get("n_updates", 0))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise LearnerError(f"bad {cls.name} parameters: {exc}") from None
+
     # --- the Learner interface (static maps: no internal state to reset) --------------------
     @property
     def is_fitted(self) -> bool:

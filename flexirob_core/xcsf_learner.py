@@ -208,11 +208,7 @@ class XcsfLearner(OnlineLearner):
 
     @classmethod
     def import_params(cls, config: dict, arrays: dict[str, np.ndarray]) -> "XcsfLearner":
-        try:
-            self = cls(**dict(config["config"]))
-            self._n = int(config.get("n_updates", 0))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise LearnerError(f"bad xcsf parameters: {exc}") from None
+        self, self._n = cls._rebuild(config)
         if self.xcs is None:
             return self
         state = arrays.get("xcsf_state")
