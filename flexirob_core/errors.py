@@ -15,6 +15,10 @@ class RobotModelError(FlexirobError):
     """A URDF cannot be loaded or lacks a frame the model needs."""
 
 
+class JointConventionError(RobotModelError):
+    """A file names an unknown joint convention, or joint data cannot be converted between conventions."""
+
+
 class BackendError(FlexirobError):
     """A robot backend got a bad command: an unknown link, or a torque/force of the wrong shape."""
 

@@ -28,7 +28,13 @@ LWR_URDF = ROBOTS_DIR / "kuka_lwr4.urdf"
 
 #: The untaught posture (rad): hand forward at about (0.57, 0, 0.5) m pointing down, elbow up
 #: in the base x–z plane. The baseline of the evaluation pulls the null space toward it.
-LWR_HOME = np.array([0.0, 0.5, 0.0, 1.3, 0.0, 1.2, 0.0])
+#: Joint signs of the public LWR IV descriptions (A2 and A6 turn about −y: leaning the upper arm
+#: forward is q2 < 0; docs/robot.md "Joint conventions").
+LWR_HOME = np.array([0.0, -0.5, 0.0, 1.3, 0.0, -1.2, 0.0])
+
+#: The iiwa's home: the same numbers as the LWR's before its joint convention changed (the
+#: iiwa's URDF has its own axes; its behaviour is unchanged).
+IIWA_HOME = (0.0, 0.5, 0.0, 1.3, 0.0, 1.2, 0.0)
 
 
 @dataclass(frozen=True)
@@ -65,7 +71,7 @@ def iiwa_spec() -> RobotSpec:
         elbow_frame="lbr_iiwa_link_4",
         shoulder_frame="lbr_iiwa_link_2",
         wrist_frame="lbr_iiwa_link_6",
-        home=tuple(LWR_HOME),
+        home=IIWA_HOME,
         name="kuka_iiwa",
     )
 
