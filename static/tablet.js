@@ -198,7 +198,7 @@
     $("join").textContent = join ? "Join: on" : "Join: off";
     $("join").setAttribute("aria-pressed", String(join));
     $("legend").innerHTML = `<i style="background:${C.clear}"></i>clear<i style="background:${C.colliding}"></i>contact` +
-      `<i style="background:${C.unreachable}"></i>out of reach<i style="background:${C.obstacleSection}"></i>obstacle cut` +
+      `<i style="background:${C.unreachable}"></i>out of reach / inexact<i style="background:${C.obstacleSection}"></i>obstacle cut` +
       `<i style="background:${C.obstacleSilhouette}"></i>obstacle off the plane · dashed: not on this plane`;
   }
   function updateSend() {
@@ -314,7 +314,11 @@
     if (!j.ok) { preview = null; updateSend(); draw(); say(j.error, "error"); return; }
     preview = j; draw(); updateSend();
     const pct = (x) => `${Math.round(100 * x)} %`;
-    if (!j.executable) say(`Preview: a stretch is out of reach (grey, ${pct(j.unreachable_fraction)} of the path): the robot would refuse it.`, "error");
+    const grey = j.unreachable_fraction > 0;
+    if (!j.executable && j.out_of_reach) say(`Preview: a stretch is out of reach (grey, ${pct(j.unreachable_fraction)} of the path): the robot would refuse it. Draw it closer to the base or higher.`, "error");
+    else if (!j.executable) say(`Preview: the arm cannot follow this path (it would be ${Math.round(j.max_error_mm)} mm off; the robot stops at ${Math.round(j.abort_error_mm)} mm). Draw it slower or away from the grey stretch.`, "error");
+    else if (grey && j.colliding_fraction > 0) say(`Preview: contact in red (${pct(j.colliding_fraction)} of the time); grey stretches are followed less exactly (up to ${Math.round(j.max_error_mm)} mm off). Execute anyway or draw again.`, "warn");
+    else if (grey) say(`Preview: grey stretches are followed less exactly (up to ${Math.round(j.max_error_mm)} mm off), no contact. Execute anyway or draw again.`, "warn");
     else if (j.colliding_fraction > 0) say(`Preview: contact in red (${pct(j.colliding_fraction)} of the time; ${j.collision_pairs.map((p) => p.replace("|", "–")).join(", ")}). Execute anyway or draw again.`, "warn");
     else say(`Preview: clear (${j.length_m.toFixed(2)} m, ${j.duration_s.toFixed(1)} s). Press Execute.`, "ok");
   }

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from flexirob_core.cell.scene import load_scene, scene_path
-from flexirob_core.execution.preview import Previewer
+from flexirob_core.execution.preview import Previewer, PreviewResult
 from flexirob_core.execution.trajectory import Path
 from flexirob_core.robot.model import RobotModel
 
@@ -89,3 +89,25 @@ def test_prediction_agrees_with_the_executed_run(setup):
                 assert abs(predicted.colliding_fraction - frac) < 0.25
     finally:
         cell.close()
+
+
+def test_executable_follows_the_executors_refuse_and_abort_rules(setup):
+    """Grey stretches followed 10–50 mm off do not block; out of reach or > 50 mm does."""
+    _scene, robot, pv = setup
+    q, posture = _home(robot)
+    path = Path(np.array([robot.fk_ee(q), [0.40, 0.25, 0.50], [0.40, -0.25, 0.50]]), v_max=0.3)
+    res = pv.preview(path, q, posture)
+    n = len(res.unreachable)
+    inexact = PreviewResult(
+        points=res.points,
+        colliding=res.colliding,
+        unreachable=np.ones(n, bool),
+        cycle_errors=np.full(5, 0.03),
+        cycle_colliding=np.zeros(5, bool),
+        out_of_reach=np.zeros(n, bool),
+    )
+    assert inexact.executable and inexact.max_error == pytest.approx(0.03)
+    aborting = PreviewResult(**{**inexact.__dict__, "cycle_errors": np.array([0.01, 0.06])})
+    assert not aborting.executable
+    refused = PreviewResult(**{**inexact.__dict__, "out_of_reach": np.eye(1, n, 0, dtype=bool)[0]})
+    assert not refused.executable

@@ -19,7 +19,12 @@ Per path segment (between consecutive path points) the preview reports:
 * ``unreachable`` — a segment end lies beyond the reach (``reach − margin`` from the shoulder)
   or below ``floor_z`` (the executor refuses such a path before it starts), or the kinematic
   run's task error there exceeds ``follow_tol`` (joint limits or a singularity stop the arm
-  from following; the executor aborts at 50 mm).
+  from following exactly).
+
+Only two of those make the path one the executor will not run (``PreviewResult.executable``
+is False): an end out of reach or below the floor (refused before it starts), or a predicted
+task error beyond the executor's ``abort_error`` (50 mm: it would stop there). A stretch that
+is merely followed less exactly than ``follow_tol`` is shown, not forbidden.
 
 Integration is cheap (no plant, no 1 kHz inner loop), so a preview runs many times faster than
 real time; ``PreviewResult.seconds`` says how long it took.
@@ -62,6 +67,10 @@ class PreviewResult:
     collision_pairs: set[tuple[str, str]] = field(default_factory=set)
     seconds: float = 0.0
     duration: float = 0.0
+    #: Segments with an end beyond the reach or below the floor (the executor refuses them).
+    out_of_reach: np.ndarray | None = None
+    #: The executor's abort threshold on the task error (m).
+    abort_error: float = 0.05
 
     @property
     def colliding_fraction(self) -> float:
@@ -75,9 +84,16 @@ class PreviewResult:
         return float(np.mean(self.unreachable)) if len(self.unreachable) else 0.0
 
     @property
+    def max_error(self) -> float:
+        """The largest predicted task error ‖x_des − x‖ over the run (m)."""
+        return float(self.cycle_errors.max()) if len(self.cycle_errors) else 0.0
+
+    @property
     def executable(self) -> bool:
-        """False if the executor would refuse or abort the path (an unreachable stretch)."""
-        return not bool(np.any(self.unreachable))
+        """False if the executor would refuse the path (an end out of reach or below the floor)
+        or abort it (a predicted task error beyond ``abort_error``)."""
+        refused = self.out_of_reach if self.out_of_reach is not None else self.unreachable
+        return not bool(np.any(refused)) and self.max_error <= self.abort_error
 
 
 class Previewer:
@@ -92,6 +108,7 @@ class Previewer:
         floor_z: float = 0.02,
         margin: float = 0.02,
         follow_tol: float = 0.01,
+        abort_error: float = 0.05,
     ) -> None:
         self.robot = robot.copy()
         self.monitor = CollisionMonitor(self.robot, obstacles)
@@ -100,6 +117,7 @@ class Previewer:
         self.floor_z = floor_z
         self.margin = margin
         self.follow_tol = follow_tol
+        self.abort_error = abort_error
 
     def preview(
         self,
@@ -141,15 +159,18 @@ class Previewer:
             dq = self.controller.velocity(q, x_des, dx_mid, q_des)
             q = robot.clip_to_limits(q + dq * cycle, self.controller.gains.limit_margin)
         colliding, far = self._per_segment(path, arc, hits, errors)
+        out_of_reach = self._out_of_reach(path.points, q_start)
         return PreviewResult(
             points=path.points.copy(),
             colliding=colliding,
-            unreachable=far | self._out_of_reach(path.points, q_start),
+            unreachable=far | out_of_reach,
             cycle_errors=errors,
             cycle_colliding=hits,
             collision_pairs=pairs,
             seconds=time.perf_counter() - t_wall,
             duration=path.duration,
+            out_of_reach=out_of_reach,
+            abort_error=self.abort_error,
         )
 
     def _per_segment(
