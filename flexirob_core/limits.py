@@ -115,6 +115,11 @@ LEARNER_MAX_CONFIG_DEPTH = 8
 JOURNAL_MAX_BYTES = 1024 * MiB
 #: Longest journal line, bytes (a header carrying a continued session's areas can be long).
 JOURNAL_MAX_LINE_BYTES = 256 * MiB
+#: The live journal is rewritten from the session (compacted) once its records of dropped data
+#: (discarded recordings, removed areas, superseded metadata) exceed this many bytes.
+JOURNAL_COMPACT_DEAD_BYTES = 16 * MiB
+#: Interaction events a live session keeps (the newest); older ones are dropped from it and its journal.
+SESSION_KEEP_EVENTS = 10_000
 
 # --- strokes (the tablet's drawn paths; enforced by the HTTP side) -------------------------------
 #: Points of one drawn stroke, before and after resampling.

@@ -208,3 +208,113 @@ def test_sync_interval_bounds_unsynced_records(tmp_path, monkeypatch):
         clock[0] = 100.0 + i * 1e-3
         rec.offer(Sample(i * 1e-3, [3.0, 0, 0], np.zeros(7), np.zeros(7), np.zeros(3)))
     assert len(SessionJournal.recover(tmp_path).areas[0]) == n + 1
+
+
+# -- compaction: the journal stays bounded by its live content ---------------------------------
+def _recording(rec: Recorder, t0: float, n: int, step: float = 1e-4, flags: int = 0) -> None:
+    for i in range(n):
+        t = t0 + i * 0.02
+        x = [0.5 + step * i, 0.1, 0.3 + 1e-3 * t0]
+        rec.offer(Sample(t, x, np.full(7, t), np.full(7, 0.1), [0.0, 0.0, 5.0], flags=flags if i % 3 == 0 else 0))
+
+
+def _state(rec: Recorder):
+    return lambda: (rec.areas, rec.events, rec.current)
+
+
+def _same(a, b) -> bool:
+    return len(a.areas) == len(b.areas) and all(x.equals(y) for x, y in zip(a.areas, b.areas, strict=True))
+
+
+def test_discarded_recordings_trigger_a_compaction_that_replays_the_same(tmp_path):
+    j = SessionJournal(tmp_path, compact_dead_bytes=50_000)
+    rec = Recorder(journal=j)
+    rec.start_area(q_init=np.zeros(7), t=0.0)
+    _recording(rec, 0.0, 100, flags=1)
+    rec.finish_area()
+    k = 0
+    while not j.needs_compaction:  # discarded recordings: dead records
+        rec.start_area(q_init=np.ones(7), t=10.0 + k)
+        _recording(rec, 10.0 + k, 100)
+        rec.discard_current()
+        rec.log_event(Event(10.0 + k, "mode", "impedance", "holding", "discarded"))
+        k += 1
+    rec.start_area(q_init=np.full(7, 2.0), t=99.0)
+    rec.finish_area()  # an empty area
+    rec.discard_last_area()  # removed again
+    j.set_meta(learner_name="reservoir")
+    rec.start_area(q_init=np.full(7, 3.0), t=100.0)  # open while compacting
+    _recording(rec, 100.0, 40)
+    j.flush()
+    path = tmp_path / JOURNAL_NAME
+    before, _ = SessionJournal.recover_with_report(tmp_path)
+    size = path.stat().st_size
+    assert j.compact(_state(rec), threading.Lock())
+    after, report = SessionJournal.recover_with_report(tmp_path)
+    assert path.stat().st_size < size / 4, (size, path.stat().st_size)
+    assert j.dead_bytes == 0 and not j.needs_compaction and report.corrupt == 0
+    assert _same(before, after) and after.events == before.events == rec.events
+    assert after.learner_name == "reservoir" and after.created == before.created and report.open_area == "area 2"
+    assert j.bytes == path.stat().st_size  # the accounts follow the new file
+    # recording goes on into the compacted file; a removal there is dead again
+    _recording(rec, 101.0, 10)
+    rec.finish_area()
+    j.flush()
+    again = SessionJournal.recover(tmp_path)
+    assert [a.name for a in again.areas] == ["area 1", "area 2"] and again.areas[1].equals(rec.areas[1])
+    rec.discard_last_area()
+    assert j.dead_bytes > 0
+
+
+def test_records_appended_during_a_compaction_are_kept(tmp_path):
+    """The snapshot is taken under the owner's lock; what is appended while the new file is
+    written (outside it) lands after the snapshot in the new file."""
+    j = SessionJournal(tmp_path)
+    rec = _teach(j, 2)
+    j.mark_saved(tmp_path / "x.flexirob")  # clean: compacted, it stays clean
+    lock = threading.Lock()
+
+    def state():
+        areas, events, cur = _state(rec)()
+        threading.Thread(target=late, daemon=True).start()  # blocks on the lock until state() is done
+        return areas, events, cur
+
+    def late() -> None:
+        with lock:
+            rec.log_event(Event(7.0, "mode", "holding", "gravity_compensation", "late push"))
+
+    real_header = j._header
+
+    def slow_header(*args):
+        time.sleep(0.2)  # the late event is appended meanwhile
+        return real_header(*args)
+
+    j._header = slow_header  # type: ignore[method-assign]
+    assert j.compact(state, lock)
+    j.flush()
+    session = SessionJournal.recover(tmp_path)
+    assert session is not None and _same(session, rec) and [e.reason for e in session.events] == ["late push"]
+
+
+def test_compaction_of_a_clean_journal_stays_clean_and_never_replaces_another(tmp_path):
+    j = SessionJournal(tmp_path)
+    rec = _teach(j, 1)
+    j.mark_saved(tmp_path / "x.flexirob")
+    assert j.compact(_state(rec))
+    assert SessionJournal.recover(tmp_path) is None  # the saved file still holds everything
+    assert SessionJournal.recover_with_report(tmp_path)[1].saved_path == str(tmp_path / "x.flexirob")
+    other = SessionJournal(tmp_path, replace_incomplete=True)  # another journal took the file
+    assert not j.compact(_state(rec))
+    assert not list(tmp_path.glob(".*.tmp"))
+    other.close()
+    j.close()
+    assert not j.compact(_state(rec))
+
+
+def test_events_are_bounded_to_the_newest(tmp_path, monkeypatch):
+    monkeypatch.setattr("flexirob_core.persistence.journal.EVENTS_KEPT", 5)
+    j = SessionJournal(tmp_path)
+    rec = Recorder(journal=j)
+    for i in range(12):
+        rec.log_event(Event(float(i), "mode", "holding", "holding", f"e{i}"))
+    assert [e.reason for e in SessionJournal.recover(tmp_path).events] == [f"e{i}" for i in range(7, 12)]

@@ -22,14 +22,30 @@ its checksum or lacks its newline and is dropped on recovery.
 A clean :meth:`close` appends ``{"k": "close"}``; a closed journal recovers to ``None``.
 :meth:`mark_saved` notes that the session was saved to a file; if nothing happened after it, the
 journal also recovers to ``None`` (the file holds everything).
+
+Bounded size (compaction). Appending alone would keep every record of data the session no longer
+holds — a discarded recording's samples, a removed area, superseded metadata and "saved" marks.
+The journal counts those bytes (:attr:`SessionJournal.dead_bytes`, by replaying its own record
+kinds); once they exceed :data:`COMPACT_DEAD_BYTES` (16 MiB), :attr:`SessionJournal.needs_compaction`
+is True and the owner calls :meth:`SessionJournal.compact` with the session's current state: the
+journal is rewritten as one header (metadata, finished areas, events), the open area's start and
+samples, and a "saved" mark if the last record was one — exactly what replaying the old file
+gives — into a temporary file that atomically replaces it (a crash during compaction leaves the
+old journal). So the file stays ≤ its live content + 16 MiB + the records written since the
+owner last checked. Only the newest :data:`EVENTS_KEPT` events are kept, here and on replay.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import tempfile
+import threading
 import time
 import zlib
+from collections import deque
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -46,7 +62,13 @@ JOURNAL_NAME = "journal.jsonl"
 FORMAT = "flexirob-journal"
 VERSION = 1
 MAX_JOURNAL_BYTES = limits.JOURNAL_MAX_BYTES  # refuse to recover absurd files (≈ 2 M samples at ~450 B)
+COMPACT_DEAD_BYTES = limits.JOURNAL_COMPACT_DEAD_BYTES  # records of dropped data that trigger a rewrite
+EVENTS_KEPT = limits.SESSION_KEEP_EVENTS  # newest events a live session (and its journal's replay) keeps
 _META_FIELDS = ("scene_name", "scene_text", "robot", "learner_name", "learner_config")
+
+#: What :meth:`SessionJournal.compact` rewrites the journal from: finished areas, events, and the
+#: open area so far (or None), read under the owner's lock.
+JournalState = tuple[Sequence[AreaRecord], Sequence[Event], AreaRecord | None]
 
 
 def _encode(record: dict[str, Any]) -> str:
@@ -119,7 +141,7 @@ def _replay(path: Path):
         raise SessionError(f"{path}: journal of {size} bytes exceeds the {MAX_JOURNAL_BYTES} byte limit")
     session: Session | None = None
     areas: list[AreaRecord] = []
-    events: list[Event] = []
+    events: deque[Event] = deque(maxlen=EVENTS_KEPT)  # the newest only, as the live session keeps
     cur: _Open | None = None
     dirty_since_save = False
     finished = 0  # samples of the finished areas; with the open area's, bounded by the session limit
@@ -144,7 +166,7 @@ def _replay(path: Path):
                     created=rec["created"], modified=rec["created"], **{f: rec[f] for f in _META_FIELDS if f in rec}
                 )
                 areas = [_area_from_json(a) for a in rec.get("areas", [])]
-                events = [Event.from_dict(e) for e in rec.get("events", [])]
+                events = deque((Event.from_dict(e) for e in rec.get("events", [])), maxlen=EVENTS_KEPT)
                 finished = sum(len(a) for a in areas)
                 cur = None
             elif session is None:
@@ -202,7 +224,7 @@ def _replay(path: Path):
         report.open_area = cur.name
         areas.append(AreaRecord.from_samples(cur.name, cur.q_init, cur.samples))
     session.areas = areas
-    session.events = events
+    session.events = list(events)
     session.touch()
     report.samples = session.sample_count
     return session, report
@@ -234,6 +256,39 @@ def _lines(path: Path):
             prev = line
 
 
+def _open_records(area: AreaRecord | None) -> list[dict[str, Any]]:
+    """The start and sample records that replay to the open ``area`` (bit-identical floats)."""
+    if area is None:
+        return []
+    t0 = float(area.t[0]) if len(area) else 0.0
+    out: list[dict[str, Any]] = [{"k": "start", "a": area.name, "q_init": area.q_init.tolist(), "t": t0}]
+    assert area.flags is not None
+    for i in range(len(area)):
+        fl = int(area.flags[i])
+        out.append(
+            {
+                "k": "s",
+                "a": area.name,
+                "t": float(area.t[i]),
+                "x": area.x[i].tolist(),
+                "q": area.q[i].tolist(),
+                "dq": area.dq[i].tolist(),
+                "f": area.force[i].tolist(),
+                **({"fl": fl} if fl else {}),
+            }
+        )
+    return out
+
+
+def _same_file(path: Path, f: Any) -> bool:
+    """True if ``path`` is the file open as ``f`` (no other journal replaced it)."""
+    try:
+        a, b = os.stat(path), os.fstat(f.fileno())
+    except OSError:
+        return False
+    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
+
+
 def _area_shapes(n: int) -> dict[str, tuple[int, ...]]:
     return {"q_init": (7,), "t": (n,), "x": (n, 3), "q": (n, 7), "dq": (n, 7), "force": (n, 3)}
 
@@ -249,6 +304,8 @@ class SessionJournal:
             cleanly. Without it (and without ``session``) that raises :class:`SessionError`, so an
             unrecovered crash is never overwritten by accident.
         sync_interval_s: longest time records stay in memory before write+fsync, s (wall clock).
+        compact_dead_bytes: bytes of records of dropped data above which :attr:`needs_compaction`
+            is True (default :data:`COMPACT_DEAD_BYTES`; ≥ 0).
     """
 
     def __init__(
@@ -258,39 +315,101 @@ class SessionJournal:
         *,
         replace_incomplete: bool = False,
         sync_interval_s: float = 0.5,
+        compact_dead_bytes: int = COMPACT_DEAD_BYTES,
     ) -> None:
         self.directory = Path(directory)
         self.directory.mkdir(parents=True, exist_ok=True)
         self.path = self.directory / JOURNAL_NAME
         self.sync_interval_s = float(sync_interval_s)
+        if not (isinstance(compact_dead_bytes, int) and compact_dead_bytes >= 0):
+            raise ValueError(f"compact_dead_bytes must be an integer >= 0, got {compact_dead_bytes!r}")
+        self.compact_dead_bytes = compact_dead_bytes
+        self.compactions = 0  # rewrites done (for the soak's report)
         if self.path.exists() and session is None and not replace_incomplete and not _is_complete(self.path):
             raise SessionError(
                 f"{self.path}: an unrecovered journal of an interrupted session is there; "
                 "call SessionJournal.recover() first (or pass replace_incomplete=True)"
             )
-        header: dict[str, Any] = {"k": "open", "format": FORMAT, "version": VERSION}
         if session is not None:
-            header.update({f: getattr(session, f) for f in _META_FIELDS})
-            header["created"] = session.created
-            header["areas"] = [_area_to_json(a) for a in session.areas]
-            header["events"] = [e.to_dict() for e in session.events]
+            self._meta: dict[str, Any] = {f: getattr(session, f) for f in _META_FIELDS}
+            self._created: str = session.created
+            areas, events = list(session.areas), list(session.events)[-EVENTS_KEPT:]
         else:
             from flexirob_core.persistence.session import _now
 
-            header["created"] = _now()
+            self._meta, self._created, areas, events = {}, _now(), [], []
+        header, area_bytes = self._header(areas, events)
         # The header replaces any old journal atomically: a crash here leaves the old one intact.
         with atomic_write(self.path, "wb", SessionError) as f:
-            f.write(_encode(header).encode("utf-8"))
+            f.write(header)
         self._file = open(self.path, "ab")
         self._buffer: list[str] = []
         self._last_sync = time.monotonic()
+        self._lock = threading.Lock()  # one compaction at a time
+        self._io = threading.Lock()  # the file handle: writes, close and a compaction's swap
+        self._tail: list[tuple[dict[str, Any], str]] | None = None  # records since a compaction's snapshot
+        self._reset_accounts(len(header), area_bytes, None)
         self.closed = False
+
+    # -- size accounting (what replaying would drop) ---------------------------------------
+    def _reset_accounts(self, size: int, area_bytes: list[int], open_bytes: int | None) -> None:
+        self.bytes = size  # the file's size plus what is buffered, bytes
+        self.dead_bytes = 0  # bytes of records whose data the session no longer holds
+        self._area_bytes = area_bytes  # per finished area: the bytes that carry it
+        self._open_bytes = open_bytes  # the open area's start and samples, bytes (None: no open area)
+        self._saved: str | None = None  # the path of a "saved" record that is the last one
+
+    def _account(self, record: dict[str, Any], n: int) -> None:
+        """Book ``n`` bytes of ``record`` as live or dead, mirroring what :func:`_replay` keeps."""
+        self.bytes += n
+        k = record["k"]
+        dead = 0
+        if k == "start":
+            dead, self._open_bytes = self._open_bytes or 0, n  # a second start drops the first
+        elif k == "s" and self._open_bytes is not None:
+            self._open_bytes += n
+        elif k == "finish" and self._open_bytes is not None:
+            self._area_bytes.append(self._open_bytes + n)
+            self._open_bytes = None
+        elif k == "discard":
+            dead, self._open_bytes = (self._open_bytes or 0) + n, None
+        elif k == "remove" and self._area_bytes:
+            dead = self._area_bytes.pop() + n
+        elif k == "restore":
+            self._area_bytes.append(n)
+        elif k == "event":
+            pass  # live (the oldest beyond EVENTS_KEPT are dropped, a few hundred bytes each)
+        else:  # meta, saved, or a record replay ignores: the compacted header carries what counts
+            dead = n
+        self.dead_bytes += dead
+        self._saved = str(record.get("path")) if k == "saved" else None
+
+    @property
+    def needs_compaction(self) -> bool:
+        """True once the records of dropped data exceed :attr:`compact_dead_bytes` (cheap)."""
+        return not self.closed and self.dead_bytes > self.compact_dead_bytes
+
+    def _header(self, areas: Sequence[AreaRecord], events: Sequence[Event]) -> tuple[bytes, list[int]]:
+        """The encoded header line carrying ``areas`` and ``events``, and each area's bytes in it."""
+        head = {"k": "open", "format": FORMAT, "version": VERSION, **self._meta, "created": self._created}
+        texts = [json.dumps(_area_to_json(a), allow_nan=False, separators=(",", ":")) for a in areas]
+        ev = json.dumps([e.to_dict() for e in events], allow_nan=False, separators=(",", ":"), ensure_ascii=False)
+        # Spliced by hand so that each area's share of the line is known (the same JSON json.dumps gives).
+        body = json.dumps(head, allow_nan=False, separators=(",", ":"), ensure_ascii=False)[:-1]
+        text = f'{body},"areas":[{",".join(texts)}],"events":{ev}}}'
+        line = f"{zlib.crc32(text.encode('utf-8')):08x} {text}\n".encode()
+        return line, [len(t) + 1 for t in texts]
 
     # -- writing ---------------------------------------------------------------------------
     def _append(self, record: dict[str, Any], sync: bool = False) -> None:
         if self.closed:
             raise SessionError(f"{self.path}: the journal is closed")
-        self._buffer.append(_encode(record))
+        line = _encode(record)
+        self._buffer.append(line)
+        n = len(line.encode("utf-8")) if not line.isascii() else len(line)
+        self._account(record, n)
+        if self._tail is not None:
+            self._tail.append((record, line))
         if sync:
             self.flush()
         else:
@@ -303,6 +422,11 @@ class SessionJournal:
 
     def flush(self) -> None:
         """Write, flush and fsync every buffered record now."""
+        with self._io:
+            self._write_buffer()
+
+    def _write_buffer(self) -> None:
+        """Under ``_io``: write, flush and fsync the buffer (no-op once closed)."""
         if self.closed:
             return
         if self._buffer:
@@ -317,6 +441,7 @@ class SessionJournal:
         unknown = set(fields) - set(_META_FIELDS)
         if unknown:
             raise ValueError(f"unknown journal metadata {sorted(unknown)} (known: {list(_META_FIELDS)})")
+        self._meta.update(fields)
         self._append({"k": "meta", **fields}, sync=True)
 
     def append_area_start(self, name: str, q_init: np.ndarray, t: float) -> None:
@@ -366,12 +491,72 @@ class SessionJournal:
 
     def close(self) -> None:
         """Mark the journal complete (a clean end) and close the file. Idempotent."""
-        if self.closed:
-            return
-        self._buffer.append(_encode({"k": "close"}))
-        self.flush()
-        self._file.close()
-        self.closed = True
+        with self._io:
+            if self.closed:
+                return
+            self._buffer.append(_encode({"k": "close"}))
+            self._write_buffer()
+            self._file.close()
+            self.closed = True
+
+    # -- compaction ------------------------------------------------------------------------
+    def compact(self, state: Callable[[], JournalState], lock: Any = None) -> bool:
+        """Rewrite the journal from the session's current ``state()``; True if it was rewritten.
+
+        ``state()`` and the swap run under ``lock`` — the owner's lock that every append holds
+        (the simulation lock), so the snapshot is exactly what the records before it replay to;
+        encoding and writing the new file run outside it, and the records appended meanwhile go
+        after the snapshot into the new file at the swap. The new file (fsync'ed) replaces the old
+        one with ``os.replace``: a crash at any point leaves one whole journal. False, nothing
+        changed, if the journal was closed meanwhile or its file is no longer the one on disk."""
+        guard: Any = lock if lock is not None else contextlib.nullcontext()
+        with self._lock:
+            with guard:
+                if self.closed:
+                    return False
+                areas, events, open_area = state()
+                areas, events = list(areas), list(events)[-EVENTS_KEPT:]
+                saved, self._tail = self._saved, []
+            tmp: str | None = None
+            try:
+                header, area_bytes = self._header(areas, events)
+                body = [header, *(_encode(r).encode("utf-8") for r in _open_records(open_area))]
+                open_bytes = None if open_area is None else sum(len(b) for b in body[1:])
+                fd, tmp = tempfile.mkstemp(prefix=f".{JOURNAL_NAME}.", suffix=".tmp", dir=self.directory)
+                with os.fdopen(fd, "wb") as f:
+                    f.writelines(body)
+                    f.flush()
+                    os.fsync(f.fileno())  # the bulk: outside the owner's lock
+                    with guard, self._io:
+                        if self.closed or not _same_file(self.path, self._file):
+                            return False
+                        tail = self._tail
+                        records = (
+                            [({"k": "saved", "path": saved}, _encode({"k": "saved", "path": saved}))]
+                            if saved is not None
+                            else []
+                        ) + tail
+                        f.write("".join(line for _, line in records).encode("utf-8"))
+                        f.flush()
+                        os.fsync(f.fileno())
+                        os.replace(tmp, self.path)
+                        tmp = None
+                        self._file.close()
+                        self._file = open(self.path, "ab")
+                        self._buffer.clear()  # every buffered record is in the tail, now written
+                        self._last_sync = time.monotonic()
+                        self._reset_accounts(sum(len(b) for b in body), area_bytes, open_bytes)
+                        for record, line in records:
+                            self._account(record, len(line.encode("utf-8")))
+                        self.compactions += 1
+                        return True
+            except OSError as exc:
+                raise SessionError(f"{self.path}: the journal could not be compacted ({exc.strerror or exc})") from None
+            finally:
+                self._tail = None
+                if tmp is not None:
+                    with contextlib.suppress(OSError):
+                        os.unlink(tmp)
 
     def __enter__(self) -> SessionJournal:
         return self
