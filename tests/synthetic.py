@@ -23,9 +23,9 @@ import pinocchio as pin
 URDF = Path(__file__).resolve().parents[1] / "flexirob_core" / "robot" / "robots" / "kuka_lwr4.urdf"
 
 #: Elbow-up posture for the left area (+y): the elbow above the shoulder–wrist line.
-Q_REF_LEFT = np.array([0.54, 0.6, 0.0, 1.6, 0.0, -0.6, 0.0])
+Q_REF_LEFT = np.array([0.54, -0.6, 0.0, 1.6, 0.0, 0.6, 0.0])
 #: Elbow swung sideways ("elbow right") for the right area (−y): joint 3 rotated by ~1.2 rad.
-Q_REF_RIGHT = np.array([-0.1, 0.6, -1.2, 1.5, 0.5, -0.6, 0.0])
+Q_REF_RIGHT = np.array([-0.1, -0.6, -1.2, 1.5, 0.5, 0.6, 0.0])
 
 CENTRE_LEFT = np.array([0.5, 0.3, 0.35])
 CENTRE_RIGHT = np.array([0.5, -0.3, 0.35])

@@ -29,7 +29,7 @@ ZERO = np.zeros(7)  # arm straight up: link capsules along z, radius 0.07 at lin
 
 
 def test_sphere_at_known_distance_from_the_upright_arm(lwr):
-    # Link 2's capsule (radius 0.07) spans z 0.31..0.51 on the z axis; a 0.05 m sphere
+    # Link 2's capsule (radius 0.07) spans z 0.3105..0.5105 on the z axis; a 0.05 m sphere
     # centred 0.30 m off the axis at z = 0.41 is 0.30 − 0.07 − 0.05 = 0.18 m from it.
     monitor = CollisionMonitor(lwr, [Box("ball", "sphere", np.array([0.30, 0.0, 0.41]), (0.05,))])
     report = monitor.check(ZERO)
@@ -71,7 +71,7 @@ def test_table_and_base(lwr):
     monitor = CollisionMonitor(lwr, [table])
     assert not monitor.check(ZERO).in_collision
     q = ZERO.copy()
-    q[1], q[3] = 1.9, 1.2  # shoulder forward, elbow folded down: the hand hits the table
+    q[1], q[3] = -1.9, 1.2  # shoulder forward (A2 turns about -y), elbow folded down: the hand hits the table
     report = monitor.check(q)
     assert report.in_collision
     assert all(obstacle == "table" for _, obstacle in report.pairs)
@@ -83,7 +83,7 @@ def test_moving_the_arm_changes_the_result(lwr):
     monitor = CollisionMonitor(lwr, [ball])
     assert not monitor.check(ZERO).in_collision
     q = ZERO.copy()
-    q[0], q[1] = np.pi / 2, np.pi / 4  # lean towards +y
+    q[0], q[1] = np.pi / 2, -np.pi / 4  # lean towards +y (A2 turns about -y)
     d_leaning = monitor.check(q).min_distance
     assert d_leaning < monitor.check(ZERO).min_distance
 

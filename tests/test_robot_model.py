@@ -22,12 +22,12 @@ def random_configs(robot: RobotModel, n: int, seed: int = 0) -> np.ndarray:
 
 
 def test_published_kinematics(lwr):
-    """Zero posture: A2 at 0.31 m, A4 0.40 m above it, A6 0.39 m above that, flange +0.078 m."""
+    """Zero posture: A2 at 0.3105 m, A4 0.40 m above it, A6 0.39 m above that, flange +0.078 m."""
     q0 = np.zeros(7)
-    assert lwr.shoulder_position(q0) == pytest.approx([0, 0, 0.31], abs=1e-12)
-    assert lwr.elbow_position(q0) == pytest.approx([0, 0, 0.71], abs=1e-12)
-    assert lwr.wrist_position(q0) == pytest.approx([0, 0, 1.10], abs=1e-12)
-    assert lwr.fk_ee(q0) == pytest.approx([0, 0, 1.178], abs=1e-12)
+    assert lwr.shoulder_position(q0) == pytest.approx([0, 0, 0.3105], abs=1e-12)
+    assert lwr.elbow_position(q0) == pytest.approx([0, 0, 0.7105], abs=1e-12)
+    assert lwr.wrist_position(q0) == pytest.approx([0, 0, 1.1005], abs=1e-12)
+    assert lwr.fk_ee(q0) == pytest.approx([0, 0, 1.1785], abs=1e-12)
     deg = np.degrees(lwr.q_max)
     assert deg == pytest.approx([170, 120, 170, 120, 170, 120, 170], abs=1e-3)
     assert np.all(lwr.q_min == -lwr.q_max)
@@ -88,10 +88,11 @@ def test_gravity_by_hand_for_a_horizontal_arm(lwr):
     link6 1.4 at 0.829, link7 0.3 at 0.878, flange 0.001 at 0.868.
     """
     q = np.zeros(7)
-    q[1] = np.pi / 2
+    q[1] = -np.pi / 2  # A2 turns about −y: q2 < 0 leans the arm forward, toward +x
     moment = 2.7 * 0.10 + 2.5 * 0.30 + 2.5 * 0.50 + 1.8 * 0.695 + 1.4 * 0.829 + 0.3 * 0.878 + 0.001 * 0.868
-    # Gravity turns the outstretched arm about +y; holding it takes the opposite torque.
-    assert lwr.gravity(q)[1] == pytest.approx(-9.81 * moment, rel=1e-6)
+    # Gravity turns the outstretched arm about world +y, i.e. toward q2 < 0; holding it takes
+    # the opposite torque, positive in A2's own sense.
+    assert lwr.gravity(q)[1] == pytest.approx(9.81 * moment, rel=1e-6)
     assert lwr.gravity(q)[0] == pytest.approx(0.0, abs=1e-9)
 
 

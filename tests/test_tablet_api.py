@@ -314,7 +314,7 @@ def test_pad_geometry_sections_silhouettes_and_reach():
     sil = np.array(post["silhouette"])
     assert sil[:, 0].mean() == pytest.approx(-0.30, abs=0.01)  # y = +0.30 (left) → a = −0.30
     a, b, r = d["reach"]
-    assert (a, b) == pytest.approx((0.0, 0.31)) and r == pytest.approx(
+    assert (a, b) == pytest.approx((0.0, 0.3105)) and r == pytest.approx(
         math.sqrt((LWR_REACH - REACH_MARGIN) ** 2 - 0.35**2), abs=1e-6
     )
     st.update(plane="horizontal", offset=0.45)

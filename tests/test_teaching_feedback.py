@@ -138,7 +138,7 @@ def test_scene_b_starts_collision_free_and_a_switch_is_one_click_from_undone(tmp
     a = TeachingApp("B", sessions_dir=tmp_path / "sessions")
     try:
         s = a.status()
-        assert s["colliding_links"] == [] and np.allclose(s["q"], [0.3, 1.2, 0.0, 1.0, 0.0, 1.2, 0.0], atol=1e-3)
+        assert s["colliding_links"] == [] and np.allclose(s["q"], [0.3, -1.2, 0.0, 1.0, 0.0, -1.2, 0.0], atol=1e-3)
         from flexirob_core.teaching.recorder import AreaRecord
 
         taught = a.session()  # one (made-up) finished area, so that there is something to keep

@@ -253,13 +253,16 @@ def _two_task_ik(
 
 def _seeds(x: np.ndarray, phi: float) -> list[np.ndarray]:
     """Start postures for the IK: arm plane facing x; elbow-up branch (q4 > 0), and for swivels
-    of ±135° and beyond the elbow-down branch (q4 < 0), which needs no A3 rotation near its ±170° limit."""
+    of ±135° and beyond the elbow-down branch (q4 < 0), which needs no A3 rotation near its ±170° limit.
+
+    Joint signs of the public LWR IV descriptions (A2, A6 about −y): the upper arm leans
+    forward for q2 < 0, and the wrist bends the hand forward-down for q6 < 0 when q4 > 0."""
     a1 = float(np.arctan2(x[1], x[0]))
     # Two wrist bends: hand pointing forward-down and pointing back toward the robot (the
     # latter lifts the wrist and forearm, which reaching over an obstacle needs).
-    out = [np.array([a1, 0.6, 0.0, 1.5, 0.0, q6, 0.0]) for q6 in (0.9, 1.9)]
+    out = [np.array([a1, -0.6, 0.0, 1.5, 0.0, q6, 0.0]) for q6 in (-0.9, -1.9)]
     if abs(phi) >= np.radians(135.0) - 1e-9:
-        out.append(np.array([a1, 1.4, 0.0, -1.5, 0.0, -0.9, 0.0]))
+        out.append(np.array([a1, -1.4, 0.0, -1.5, 0.0, 0.9, 0.0]))
     return out
 
 

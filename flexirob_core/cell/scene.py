@@ -38,7 +38,7 @@ ELBOW_CONFIGS = ("up", "down", "left", "right")
 #: Reach of the KUKA LWR IV from its shoulder (A2 axis) and the shoulder height (m, SPEC §3).
 #: Used to reject areas nothing of which the arm can reach; kept here (not from the URDF) so
 #: validating a file does not need to load the robot model.
-LWR_SHOULDER = np.array([0.0, 0.0, 0.31])
+LWR_SHOULDER = np.array([0.0, 0.0, 0.3105])
 LWR_REACH = 0.40 + 0.39 + 0.078
 #: The LWR IV's joint limits (rad, SPEC §3) that a scene's ``start_q`` must respect.
 LWR_JOINT_LIMITS = tuple(math.radians(d) for d in (170, 120, 170, 120, 170, 120, 170))
