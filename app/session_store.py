@@ -6,8 +6,15 @@ Files in ``sessions_dir``:
 * ``journal.jsonl`` — the live :class:`~flexirob_core.persistence.journal.SessionJournal` of the
   work cell in use (a crash loses at most ~0.5 s of recording);
 * ``session-<scene>-<stamp>.flexirob`` — the session as it was before a scene switch or an import;
+  the newest :data:`KEEP_PREVIOUS_FILES` (20) are kept, and older ones are deleted while they
+  take more than :data:`KEEP_PREVIOUS_BYTES` (512 MiB) together — never the newest, the one the
+  "previous session" button brings back;
 * ``quarantine/<stamp>-<name>`` — a journal or autosave that failed validation at start-up, moved
-  aside so that the tool starts (on the next good file, or afresh) and nothing is deleted.
+  aside so that the tool starts (on the next good file, or afresh); bounded the same way
+  (:data:`QUARANTINE_KEEP_FILES`, :data:`QUARANTINE_KEEP_BYTES`; the newest is always kept).
+
+The live journal is compacted (:meth:`SessionStore.compact_journal`) once it holds more than
+:data:`~flexirob_core.persistence.journal.COMPACT_DEAD_BYTES` of records of dropped data.
 
 Nothing from outside is trusted: an upload is validated completely — the file's bounds and
 fields, the embedded scene, its collision geometry built, the network rebuilt — in a private
@@ -30,12 +37,13 @@ import threading
 from collections.abc import Callable
 from datetime import datetime
 from pathlib import Path
+from typing import Any
 
 from flexirob_core.cell.scene import Scene, load_scene, scene_path
 from flexirob_core.errors import FlexirobError, SessionError
 from flexirob_core.evaluation.pipeline import scene_from_session, trained_learner
 from flexirob_core.learning.base import Learner
-from flexirob_core.persistence.journal import JOURNAL_NAME, SessionJournal
+from flexirob_core.persistence.journal import COMPACT_DEAD_BYTES, JOURNAL_NAME, JournalState, SessionJournal
 from flexirob_core.persistence.session import (
     MAX_FILE_BYTES,
     Session,
@@ -51,11 +59,47 @@ MAX_UPLOAD_BYTES = MAX_FILE_BYTES
 MAX_UPLOAD_NAME = 120
 """Characters of an upload's name kept for messages (the file is never stored under that name)."""
 QUARANTINE_DIR = "quarantine"
+KEEP_PREVIOUS_FILES = 20
+"""Dated ``session-*.flexirob`` copies kept in the sessions folder (the newest)."""
+KEEP_PREVIOUS_BYTES = 512 * 1024 * 1024
+"""Bytes the dated copies may take together (older ones are deleted beyond it; never the newest)."""
+QUARANTINE_KEEP_FILES = 20
+"""Files kept in ``quarantine/`` (the newest)."""
+QUARANTINE_KEEP_BYTES = 512 * 1024 * 1024
+"""Bytes ``quarantine/`` may take (older files are deleted beyond it; never the newest)."""
 _UNSAFE_NAME_CHARS = re.compile(r"[\x00-\x1f\x7f/\\]")
 
 
 def _stamp() -> str:
     return datetime.now().strftime("%Y%m%d-%H%M%S")
+
+
+def prune(files: list[Path], keep_files: int, keep_bytes: int, protect: Path | None = None) -> list[Path]:
+    """Delete the oldest of ``files`` (by modification time, then name) beyond the newest
+    ``keep_files`` and while all of them take more than ``keep_bytes``; never ``protect`` nor the
+    newest. The deleted paths (a file that cannot be deleted is skipped)."""
+    dated: list[tuple[float, str, int, Path]] = []
+    for f in files:
+        try:
+            st = f.stat()
+        except OSError:
+            continue  # gone meanwhile
+        dated.append((st.st_mtime, f.name, st.st_size, f))
+    dated.sort()
+    total = sum(size for _, _, size, _ in dated)
+    deleted: list[Path] = []
+    for _, _, size, f in dated[:-1]:  # the newest stays
+        if len(dated) - len(deleted) <= keep_files and total <= keep_bytes:
+            break
+        if protect is not None and f == protect:
+            continue
+        try:
+            f.unlink()
+        except OSError:
+            continue
+        total -= size
+        deleted.append(f)
+    return deleted
 
 
 def _file_scene_name(scene_name: str) -> str:
@@ -83,6 +127,8 @@ class SessionStore:
         self.dir.mkdir(parents=True, exist_ok=True)
         self.save_lock = threading.Lock()
         self._journals: list[SessionJournal] = []  # every journal opened here (to check that one is live)
+        self.compact_dead_bytes = COMPACT_DEAD_BYTES  # given to each journal opened here (the soak lowers it)
+        self.compactions = 0  # journal compactions done
 
     @property
     def autosave_path(self) -> Path:
@@ -93,13 +139,23 @@ class SessionStore:
         """A new live journal carrying ``session``; it atomically replaces the one on disk.
 
         The previous journal is left open for its work cell until the caller closes it."""
-        journal = SessionJournal(self.dir, session=session, replace_incomplete=True)
+        journal = SessionJournal(
+            self.dir, session=session, replace_incomplete=True, compact_dead_bytes=self.compact_dead_bytes
+        )
         self._journals = [j for j in self._journals if not j.closed] + [journal]
         return journal
 
     def open_journals(self) -> list[SessionJournal]:
         """The journals opened here and not closed yet (one while the app runs)."""
         return [j for j in self._journals if not j.closed]
+
+    def compact_journal(self, journal: SessionJournal, state: Callable[[], JournalState], lock: Any) -> bool:
+        """Rewrite ``journal`` from ``state()`` (read under ``lock``) if it holds more than its bound of
+        records of dropped data; True if it was rewritten. The caller keeps other journals from
+        replacing the file meanwhile (the façade holds its scene lock)."""
+        done = journal.needs_compaction and journal.compact(state, lock)
+        self.compactions += done
+        return done
 
     # -- autosave and recovery -------------------------------------------------------------
     def autosave(self, snapshot: Callable[[], Session], mark: Callable[[Path], None]) -> Path:
@@ -175,6 +231,7 @@ class SessionStore:
             os.replace(path, target)
         except OSError:
             return None
+        prune([p for p in folder.iterdir() if p.is_file()], QUARANTINE_KEEP_FILES, QUARANTINE_KEEP_BYTES, target)
         return target
 
     def _quarantine_note(self, path: Path) -> str:
@@ -184,12 +241,25 @@ class SessionStore:
         return f"{path.name} was moved aside to {moved} (the tool starts without it)"
 
     def keep_previous(self, session: Session) -> Path | None:
-        """Save ``session`` as a dated file if it holds anything; its path, or None."""
+        """Save ``session`` as a dated file if it holds anything; its path, or None.
+
+        The name is unique (a counter is added within one second), and older dated copies are
+        pruned (:data:`KEEP_PREVIOUS_FILES`, :data:`KEEP_PREVIOUS_BYTES`) — never this one."""
         if session.sample_count == 0 and session.model is None:
             return None
-        path = self.dir / f"session-{_file_scene_name(session.scene_name)}-{_stamp()}{SESSION_SUFFIX}"
+        stem = f"session-{_file_scene_name(session.scene_name)}-{_stamp()}"
+        path = self.dir / f"{stem}{SESSION_SUFFIX}"
+        k = 1
+        while path.exists():
+            k += 1
+            path = self.dir / f"{stem}-{k}{SESSION_SUFFIX}"
         save_session(session, path)
+        prune(self.previous_files(), KEEP_PREVIOUS_FILES, KEEP_PREVIOUS_BYTES, protect=path)
         return path
+
+    def previous_files(self) -> list[Path]:
+        """The dated copies ``session-*.flexirob`` in the sessions folder."""
+        return [p for p in self.dir.glob(f"session-*{SESSION_SUFFIX}") if p.is_file()]
 
     # -- export / import -------------------------------------------------------------------
     @staticmethod

@@ -34,12 +34,32 @@ def main() -> int:
     ap.add_argument("--wall-min", type=float, default=float("inf"), help="stop after this many wall minutes")
     ap.add_argument("--max-epochs", type=int, default=3, help="training epochs (the worker's wall time)")
     ap.add_argument("--keep", type=Path, help="sessions folder to use and keep (default: a temporary one)")
+    ap.add_argument(
+        "--compact-kib",
+        type=int,
+        default=soak_driver.SOAK_COMPACT_BYTES // 1024,
+        help="journal compaction bound, KiB of dropped data (default: the soak's 256; the app's is 16384)",
+    )
+    ap.add_argument(
+        "--events-kept",
+        type=int,
+        default=soak_driver.SOAK_EVENTS_KEPT,
+        help="events the session keeps (default: the soak's 300; the app's is 10000)",
+    )
     args = ap.parse_args()
     if not (0 < args.hours <= 1000 and args.sample_min > 0):
         ap.error("--hours must be in (0, 1000] and --sample-min > 0")
+    if not (0 <= args.compact_kib <= 1024 * 1024 and 1 <= args.events_kept <= 100_000):
+        ap.error("--compact-kib must be in [0, 1048576] and --events-kept in [1, 100000]")
 
     def progress(s: soak_driver.SoakSample) -> None:
-        print(f"  {s.sim_h:6.3f} h simulated, {s.wall_s:6.0f} s wall, RSS {s.rss_mb:6.1f} MB", flush=True)
+        print(
+            f"  {s.sim_h:6.3f} h simulated, {s.wall_s:6.0f} s wall, RSS {s.rss_mb:6.1f} MB, journal "
+            f"{s.journal_bytes / 1024:.0f} KiB ({s.journal_dead / 1024:.0f} dropped, {s.compactions} compactions), "
+            f"folder {s.dir_files} files {s.dir_bytes / 1e6:.1f} MB, events {s.events}, "
+            f"load {os.getloadavg()[0]:.1f}",
+            flush=True,
+        )
 
     t0, c0 = time.perf_counter(), time.process_time()
     with tempfile.TemporaryDirectory() as tmp:
@@ -52,6 +72,8 @@ def main() -> int:
             max_epochs=args.max_epochs,
             wall_limit_s=60.0 * args.wall_min,
             progress=progress,
+            compact_bytes=1024 * args.compact_kib,
+            events_kept=args.events_kept,
         )
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     warmup_h = max(args.warmup_min / 60.0, result.warmup_h)
@@ -71,6 +93,17 @@ def main() -> int:
     print(
         f"journal: largest {result.max_journal_bytes / 1e6:.2f} MB (limit {soak_driver.JOURNAL_MAX_BYTES / 1e6:.0f} MB); "
         f"replays to the app's session at the end: {result.journal_ok} {result.journal_problem}"
+    )
+    last = result.samples[-1]
+    print(
+        f"journal compaction: bound {result.compact_bytes / 1024:.0f} KiB of dropped data, largest held "
+        f"{result.max_journal_dead / 1024:.0f} KiB, {last.compactions} compactions; events kept ≤ "
+        f"{result.events_kept}, largest {max(s.events for s in result.samples)}"
+    )
+    print(
+        f"sessions folder: largest {max(s.dir_files for s in result.samples)} files, "
+        f"{max(s.dir_bytes for s in result.samples) / 1e6:.1f} MB; at the end {last.dir_files} files, "
+        f"{last.dir_bytes / 1e6:.1f} MB"
     )
     hold_s = sum(w for w, _ in result.drift_mm)
     print(

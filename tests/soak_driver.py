@@ -18,8 +18,13 @@ its wall-clock pacing — while a seeded random user works with it through the f
 * **reset** and, rarely, a scene switch (A ↔ B) and back.
 
 Every ``sample_every_s`` of simulated time a :class:`SoakSample` is taken: process RSS (MB),
-the live journal's size, the sessions folder's size, areas / samples / events / trajectories
-kept, threads, open file descriptors and child processes. :func:`check` states the bounds.
+the live journal's size and its bytes of dropped data, the sessions folder's size, areas /
+samples / events / trajectories kept, threads, open file descriptors and child processes.
+:func:`check` states the bounds.
+
+The soak lowers two bounds so that hours exercise what would otherwise take days: the
+journal is compacted once it holds :data:`SOAK_COMPACT_BYTES` of dropped data (not 16 MiB),
+and the session keeps the newest :data:`SOAK_EVENTS_KEPT` events (not 10 000).
 
 Drift: over every hold window (the arm in holding mode, no handle pulled, no mode change) the
 hand's displacement ‖x(t₁) − x(t₀)‖ is recorded; the rate is Σ displacement / Σ hold time,
@@ -42,6 +47,9 @@ from pathlib import Path
 
 import numpy as np
 
+import app.teaching_app as teaching_app_module
+import flexirob_core.persistence.journal as journal_module
+from app.session_store import KEEP_PREVIOUS_BYTES, KEEP_PREVIOUS_FILES
 from app.teaching_app import TeachingApp
 from flexirob_core.cell.posture import reference_posture
 from flexirob_core.cell.workcell import WorkCell
@@ -62,6 +70,13 @@ RSS_MAX_MB = 1000.0  # RSS at any sample
 DRIFT_WINDOW_MM = 0.1  # hand displacement over one hold window, mm
 DRIFT_MM_PER_HOUR = 1.0  # Σ displacement / Σ hold time, mm per simulated hour
 TRAINING_WALL_S = 120.0  # longest wall time a training run may take before it is cancelled
+SOAK_COMPACT_BYTES = 256 * 1024  # the journal's compaction bound in the soak (the app's: 16 MiB)
+SOAK_EVENTS_KEPT = 300  # events the session keeps in the soak (the app's: 10 000)
+# Dropped data a journal may hold at a sample: the bound plus what one area's recording and the
+# records before the next autosave add (the autosave thread compacts, asynchronously).
+DEAD_SLACK_BYTES = 2 * 1024 * 1024
+# The sessions folder: the dated copies, the autosave, the journal (and a temporary file of either).
+DIR_MAX_FILES = KEEP_PREVIOUS_FILES + 4
 
 
 def rss_mb() -> float:
@@ -108,6 +123,8 @@ class SoakSample:
     wall_s: float
     rss_mb: float
     journal_bytes: int
+    journal_dead: int  # bytes of records of dropped data in the live journal
+    compactions: int  # compactions of the live journals so far
     dir_files: int
     dir_bytes: int
     areas: int
@@ -126,6 +143,9 @@ class SoakResult:
     refusals: dict[str, int] = field(default_factory=dict)
     drift_mm: list[tuple[float, float]] = field(default_factory=list)  # (window s, displacement mm)
     max_journal_bytes: int = 0
+    max_journal_dead: int = 0
+    compact_bytes: int = SOAK_COMPACT_BYTES
+    events_kept: int = SOAK_EVENTS_KEPT
     children_after_close: int = 0  # training processes left once the app has closed
     warmup_h: float = 0.0  # simulated hours until the first round of every action had run
     journal_ok: bool = False  # the live journal replays to the app's session at the end
@@ -158,11 +178,13 @@ class SoakResult:
 
     def table(self) -> str:
         head = (
-            f"{'sim h':>6} {'wall s':>7} {'RSS MB':>7} {'journal KB':>10} {'dir files':>9} {'dir MB':>7} "
+            f"{'sim h':>6} {'wall s':>7} {'RSS MB':>7} {'journal KB':>10} {'dead KB':>7} {'cmp':>3} "
+            f"{'dir files':>9} {'dir MB':>7} "
             f"{'areas':>5} {'samples':>7} {'events':>6} {'traj':>4} {'thr':>3} {'fds':>4} {'kids':>4}"
         )
         rows = [
-            f"{s.sim_h:6.3f} {s.wall_s:7.0f} {s.rss_mb:7.1f} {s.journal_bytes / 1024:10.1f} {s.dir_files:9d} "
+            f"{s.sim_h:6.3f} {s.wall_s:7.0f} {s.rss_mb:7.1f} {s.journal_bytes / 1024:10.1f} "
+            f"{s.journal_dead / 1024:7.1f} {s.compactions:3d} {s.dir_files:9d} "
             f"{s.dir_bytes / 1e6:7.2f} {s.areas:5d} {s.samples:7d} {s.events:6d} {s.trajectories:4d} "
             f"{s.threads:3d} {s.fds:4d} {s.children:4d}"
             for s in self.samples
@@ -215,6 +237,10 @@ class SoakUser:
         journal = app.store.dir / JOURNAL_NAME
         jb = journal.stat().st_size if journal.is_file() else 0
         self.result.max_journal_bytes = max(self.result.max_journal_bytes, jb)
+        live = app.store.open_journals()
+        dead = max((j.dead_bytes for j in live), default=0)
+        self.result.max_journal_dead = max(self.result.max_journal_dead, dead)
+        compactions = app.store.compactions
         files, size = dir_bytes(app.store.dir)
         self.result.samples.append(
             SoakSample(
@@ -222,6 +248,8 @@ class SoakUser:
                 wall_s=time.perf_counter() - self._wall0,
                 rss_mb=rss_mb(),
                 journal_bytes=jb,
+                journal_dead=dead,
+                compactions=compactions,
                 dir_files=files,
                 dir_bytes=size,
                 areas=len(session.areas),
@@ -453,10 +481,48 @@ def soak(
     learner: str = "reservoir",
     wall_limit_s: float = float("inf"),
     progress: Callable[[SoakSample], None] | None = None,
+    compact_bytes: int = SOAK_COMPACT_BYTES,
+    events_kept: int = SOAK_EVENTS_KEPT,
 ) -> SoakResult:
-    """Run the soak for ``sim_seconds`` simulated seconds in a fresh app in ``sessions_dir``."""
+    """Run the soak for ``sim_seconds`` simulated seconds in a fresh app in ``sessions_dir``, with the
+    journal's compaction bound ``compact_bytes`` and ``events_kept`` events kept (module docstring)."""
+    saved_kept = (teaching_app_module.EVENTS_KEPT, journal_module.EVENTS_KEPT)
+    teaching_app_module.EVENTS_KEPT = journal_module.EVENTS_KEPT = events_kept  # restored below
+    try:
+        return _soak(
+            sim_seconds,
+            sessions_dir,
+            seed,
+            sample_every_s,
+            max_epochs,
+            learner,
+            wall_limit_s,
+            progress,
+            compact_bytes,
+            events_kept,
+        )
+    finally:
+        teaching_app_module.EVENTS_KEPT, journal_module.EVENTS_KEPT = saved_kept
+
+
+def _soak(
+    sim_seconds: float,
+    sessions_dir: Path,
+    seed: int,
+    sample_every_s: float,
+    max_epochs: int,
+    learner: str,
+    wall_limit_s: float,
+    progress: Callable[[SoakSample], None] | None,
+    compact_bytes: int,
+    events_kept: int,
+) -> SoakResult:
     app = TeachingApp("A", sessions_dir=sessions_dir, learner=learner, max_epochs=max_epochs, seed=seed, recover=False)
+    app.store.compact_dead_bytes = compact_bytes
+    for j in app.store.open_journals():
+        j.compact_dead_bytes = compact_bytes
     user = SoakUser(app, seed=seed, sample_every_s=sample_every_s)
+    user.result.compact_bytes, user.result.events_kept = compact_bytes, events_kept
     if progress is not None:
         orig = user.sample
 
@@ -503,6 +569,18 @@ def check(result: SoakResult, warmup_h: float = 0.0) -> list[str]:
         problems.append(f"RSS reached {peak:.0f} MB (bound {RSS_MAX_MB:.0f} MB)")
     if result.max_journal_bytes > JOURNAL_MAX_BYTES:
         problems.append(f"the journal reached {result.max_journal_bytes} bytes (limit {JOURNAL_MAX_BYTES})")
+    if result.max_journal_dead > result.compact_bytes + DEAD_SLACK_BYTES:
+        problems.append(
+            f"the journal held {result.max_journal_dead} bytes of dropped data "
+            f"(bound {result.compact_bytes} + {DEAD_SLACK_BYTES} before the next compaction)"
+        )
+    for s in result.samples:
+        if s.dir_files > DIR_MAX_FILES or s.dir_bytes > KEEP_PREVIOUS_BYTES + 2 * JOURNAL_MAX_BYTES:
+            problems.append(f"the sessions folder held {s.dir_files} files, {s.dir_bytes} bytes at {s.sim_h:.3f} h")
+            break
+        if s.events > result.events_kept:
+            problems.append(f"the session kept {s.events} events at {s.sim_h:.3f} h (bound {result.events_kept})")
+            break
     if result.max_drift_mm > DRIFT_WINDOW_MM:
         problems.append(f"the held arm moved {result.max_drift_mm:.3f} mm in one window (bound {DRIFT_WINDOW_MM})")
     if result.drift_rate_mm_per_h > DRIFT_MM_PER_HOUR:

@@ -7,6 +7,7 @@ import queue
 import signal
 import subprocess
 import sys
+import tempfile
 import textwrap
 import threading
 import time
@@ -318,3 +319,46 @@ def test_events_are_bounded_to_the_newest(tmp_path, monkeypatch):
     for i in range(12):
         rec.log_event(Event(float(i), "mode", "holding", "holding", f"e{i}"))
     assert [e.reason for e in SessionJournal.recover(tmp_path).events] == [f"e{i}" for i in range(7, 12)]
+
+
+# -- the sessions folder: dated copies and quarantine are bounded ------------------------------
+def _small_session():
+    from flexirob_core.persistence.session import Session
+
+    rec = _teach(SessionJournal(Path(tempfile.mkdtemp())), 1)
+    return Session(scene_name="A", areas=list(rec.areas))
+
+
+def test_dated_copies_are_pruned_but_never_the_newest(tmp_path, monkeypatch):
+    import app.session_store as store_mod
+
+    store = store_mod.SessionStore(tmp_path)
+    session = _small_session()
+    paths = []
+    for _ in range(store_mod.KEEP_PREVIOUS_FILES + 5):
+        paths.append(store.keep_previous(session))
+        assert paths[-1].is_file() and paths[-1] not in paths[-store_mod.KEEP_PREVIOUS_FILES : -1]  # never overwritten
+    kept = store.previous_files()
+    assert sorted(kept) == sorted(paths[-store_mod.KEEP_PREVIOUS_FILES :])  # the newest 20
+    (tmp_path / "mine.flexirob").write_bytes(b"x")  # not a dated copy: never touched
+    size = paths[-1].stat().st_size
+    monkeypatch.setattr(store_mod, "KEEP_PREVIOUS_BYTES", 3 * size)
+    newest = store.keep_previous(session)
+    assert len(store.previous_files()) == 3 and newest in store.previous_files()
+    monkeypatch.setattr(store_mod, "KEEP_PREVIOUS_BYTES", 0)  # even then the newest stays
+    newest = store.keep_previous(session)
+    assert store.previous_files() == [newest] and (tmp_path / "mine.flexirob").is_file()
+
+
+def test_quarantine_is_bounded(tmp_path, monkeypatch):
+    import app.session_store as store_mod
+
+    monkeypatch.setattr(store_mod, "QUARANTINE_KEEP_FILES", 3)
+    store = store_mod.SessionStore(tmp_path)
+    moved = []
+    for i in range(5):
+        bad = tmp_path / "last.flexirob"
+        bad.write_bytes(b"broken %d" % i)
+        moved.append(store.quarantine(bad))
+    left = sorted((tmp_path / store_mod.QUARANTINE_DIR).iterdir())
+    assert left == sorted(moved[-3:]) and left[-1].read_bytes() == b"broken 4"
