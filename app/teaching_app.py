@@ -52,7 +52,7 @@ from flexirob_core.execution.trajectory import DrawingPlane
 from flexirob_core.execution.trajectory import Path as TaskPath
 from flexirob_core.learning.base import FitProgress, Learner
 from flexirob_core.learning.training_worker import TrainingWorker
-from flexirob_core.persistence.journal import SessionJournal
+from flexirob_core.persistence.journal import EVENTS_KEPT, SessionJournal
 from flexirob_core.persistence.session import Session
 from flexirob_core.persistence.stream import StateStream
 from flexirob_core.teaching.events import Event
@@ -259,6 +259,9 @@ class TeachingApp:
             self._end_pull()
         if cell.mode is Mode.IMPEDANCE:
             self._check_open_samples(cell)
+        events = cell.recorder.events
+        if len(events) > EVENTS_KEPT and self._busy is None:  # the newest only, as its journal replays
+            del events[: len(events) - EVENTS_KEPT]  # (not while a reset copies them: see carry_late_events)
         if cell.mode is Mode.GRAVITY_COMPENSATION:
             # A thin UI rule: an area taught in one of the scene's training boxes takes its name,
             # and a still arm records only with the hand in a box (a pause on the way there is
@@ -304,13 +307,17 @@ class TeachingApp:
         n = len(area)
         ok = sum(1 for q in area.q if constraint is None or constraint_satisfied(cell.robot, q, constraint))
         quality = AreaQuality(area, n, area.outside_count, area.colliding_count, ok, n - area.outside_count)
+        if len(self._quality) >= 2 * len(cell.recorder.areas) + 8:  # drop discarded areas' entries
+            live = {id(a) for a in cell.recorder.areas}
+            self._quality = {k: v for k, v in self._quality.items() if k in live}
         self._quality[id(area)] = quality
         return quality
 
     def _content_key(self) -> tuple:
         """Changes whenever what a session file holds changes (under the simulation lock)."""
         rec = self._live_cell().recorder
-        return (self._scene_id, len(rec.areas), id(rec.areas[-1]) if rec.areas else 0, len(rec.events), id(self._model))
+        last_event = id(rec.events[-1]) if rec.events else 0  # the count stops growing at EVENTS_KEPT
+        return (self._scene_id, len(rec.areas), id(rec.areas[-1]) if rec.areas else 0, last_event, id(self._model))
 
     def _live_scene(self) -> Scene:
         assert self._scene is not None
@@ -340,18 +347,19 @@ class TeachingApp:
         (reset): events the old cell logged after ``events`` was copied go into the new one."""
         if scene_text is None:
             scene_text = scene.path.read_text() if scene.path is not None and scene.path.is_file() else ""
+        kept_events = list(events)[-EVENTS_KEPT:]  # the newest only (the journal replays the same)
         session = Session(
             scene_name=scene.name,
             scene_text=scene_text,
             areas=list(areas),
-            events=list(events),
+            events=kept_events,
             learner_name=learner_name if learner is not None else None,
             learner_config=dict(learner_config or {}),
         )
         if created:
             session.created = created
         journal = self.store.open_journal(session)
-        recorder = Recorder(journal=journal, areas=list(areas), events=list(events))
+        recorder = Recorder(journal=journal, areas=list(areas), events=list(kept_events))
         cell = WorkCell(scene, q0=self._start_q(scene), recorder=recorder, on_event=recorder.log_event)
         self.drawing.bind(scene)  # drawing pad: a new scene resets the offsets
         planes = self.drawing.display_planes()
@@ -516,6 +524,30 @@ class TeachingApp:
             self.autosave()
         except FlexirobError as exc:
             self.say(f"autosave failed: {exc}")
+        self._compact_journal()
+
+    def _compact_journal(self) -> None:
+        """Rewrite the live journal from the session if it holds too much dropped data (docs/limits.md).
+
+        Under the scene lock (no other journal replaces the file meanwhile; skipped if a scene
+        operation holds it — the next autosave tries again); the snapshot and the swap take the
+        simulation lock, the writing runs outside it."""
+        if not self._scene_lock.acquire(blocking=False):
+            return
+        try:
+            journal = self._journal
+            if journal is None:
+                return
+
+            def state() -> tuple[list[AreaRecord], list[Event], AreaRecord | None]:
+                rec = self._live_cell().recorder
+                return list(rec.areas), list(rec.events), rec.current
+
+            self.store.compact_journal(journal, state, self._lock)
+        except FlexirobError as exc:
+            self.say(f"journal compaction failed: {exc}")
+        finally:
+            self._scene_lock.release()
 
     def flush_autosave(self, timeout: float = 10.0) -> bool:
         """Wait until every autosave requested so far has been written; False on timeout."""
