@@ -15,7 +15,7 @@ from app.cli import main
 def dataset(tmp_path_factory):
     d = tmp_path_factory.mktemp("data")
     x, q, area = two_area_dataset(180, seed=0)
-    np.savez(d / "ds.npz", x=x, q=q, area=area)
+    np.savez(d / "ds.npz", x=x, q=q, area=area, joint_convention=np.array("lwr4-public"))
     np.savez(d / "in.npz", x=x[::7])
     return d, x, q
 

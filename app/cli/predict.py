@@ -13,6 +13,7 @@ from flexirob_core.errors import DatasetError
 from flexirob_core.learning.model_file import load_model
 from flexirob_core.persistence.atomic_file import atomic_write
 from flexirob_core.persistence.safe_zip import NpyHeader, read_npz
+from flexirob_core.robot.joint_convention import JOINT_CONVENTION
 
 from ._common import ArgumentValueError
 
@@ -67,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     q = learner.predict(x)
     out = Path(args.out)
     with atomic_write(out, "wb", ArgumentValueError) as f:
-        np.savez(f, q=q, x=x)
+        np.savez(f, q=q, x=x, joint_convention=np.array(JOINT_CONVENTION))
     print(f"predicted {len(q)} joint configurations with {learner.name} → {out}")
     return 0
 

@@ -66,6 +66,8 @@ def run(args: argparse.Namespace) -> int:
         if target and not (Path(target).parent if str(Path(target).parent) else Path(".")).is_dir():
             raise ArgumentValueError(f"{target}: folder {Path(target).parent} does not exist")
     data = load_dataset(args.dataset)
+    for note in data.notes:  # e.g. a legacy joint convention converted
+        print(note, file=sys.stderr)
     learner = cls(**learner_options(args.learner, seed, max_epochs, threshold, cycles))
     bar = ProgressBar()
     try:

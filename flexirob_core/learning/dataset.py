@@ -3,7 +3,11 @@
 Formats:
 
 * ``.npz`` (read with ``allow_pickle=False``): arrays ``x`` (n×3), ``q`` (n×7) and optionally an
-  integer ``area`` (n,).
+  integer ``area`` (n,) and a 0-d string ``joint_convention`` (≤ 32 characters): ``"lwr4-public"``
+  (the LWR IV's signs today, :mod:`flexirob_core.robot.joint_convention`) or ``"legacy"``. A file
+  without it was written before the convention changed: its q is converted on load (A2, A6
+  negated) and :attr:`Dataset.notes` says so. Write ``joint_convention="lwr4-public"`` with data
+  from other LWR tooling, which uses today's signs.
 * anything else is handed to ``flexirob_core.persistence.session.load_training_data(path)`` if that function
   exists (session files), which must return ``(x, q, area_or_None)``; otherwise it is rejected.
 
@@ -20,9 +24,14 @@ from pathlib import Path
 import numpy as np
 
 from flexirob_core import limits
-from flexirob_core.errors import DatasetError
+from flexirob_core.errors import DatasetError, JointConventionError
 from flexirob_core.learning.base import validate_dataset
 from flexirob_core.persistence.safe_zip import NpyHeader, read_npz
+from flexirob_core.robot.joint_convention import LEGACY_CONVENTION, check_convention, legacy_to_public
+
+#: The optional name of the joint-convention entry of a dataset .npz, and its longest value.
+CONVENTION_KEY = "joint_convention"
+CONVENTION_MAX_CHARS = 32
 
 
 @dataclass(frozen=True)
@@ -32,6 +41,7 @@ class Dataset:
     x: np.ndarray  # (n, 3) end-effector positions, m
     q: np.ndarray  # (n, 7) joint angles, rad
     area: np.ndarray | None  # (n,) int area index, or None
+    notes: tuple[str, ...] = ()  # what loading converted (a legacy joint convention)
 
     @property
     def n(self) -> int:
@@ -64,8 +74,12 @@ def load_dataset(path: str | Path) -> Dataset:
     if size > limits.FILE_MAX_BYTES:
         raise DatasetError(f"{p}: file of {size} bytes is larger than the {limits.FILE_MAX_BYTES} byte limit")
     if p.suffix.lower() == ".npz":
-        x, q, area = _read_npz_dataset(p)
-        return make_dataset(x, q, area, str(p))
+        x, q, area, convention = _read_npz_dataset(p)
+        data = make_dataset(x, q, area, str(p))
+        if convention != LEGACY_CONVENTION:
+            return data
+        note = f"{p}: no joint_convention: q read as the legacy LWR convention and converted (A2, A6 negated)"
+        return Dataset(data.x, legacy_to_public(data.q), data.area, (note,))
     loader = _session_loader()
     if loader is None:
         raise DatasetError(f"{p}: not a dataset (expected an .npz with arrays x and q)")
@@ -77,8 +91,9 @@ def load_dataset(path: str | Path) -> Dataset:
 _COLUMNS = {"x": 3, "q": 7, "area": None}
 
 
-def _read_npz_dataset(p: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """x, q and the optional area of a dataset .npz; shapes checked on the .npy headers first."""
+def _read_npz_dataset(p: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str]:
+    """x, q, the optional area and the joint convention of a dataset .npz; shapes checked on the
+    .npy headers first."""
     try:
         f = open(p, "rb")  # closed by the with below
     except OSError as exc:
@@ -89,6 +104,14 @@ def _read_npz_dataset(p: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray | Non
         rows: dict[str, int] = {}
 
         def header_check(key: str, h: NpyHeader) -> None:
+            if key == CONVENTION_KEY:
+                if h.dtype.kind != "U" or h.shape != () or h.dtype.itemsize // 4 > CONVENTION_MAX_CHARS:
+                    raise DatasetError(
+                        f"{p}: {CONVENTION_KEY} must be one string of ≤ {CONVENTION_MAX_CHARS} characters"
+                    )
+                return
+            if h.dtype.kind == "U":
+                raise DatasetError(f"{p}: array {key!r} holds strings; only {CONVENTION_KEY} may")
             if key not in _COLUMNS:
                 return  # other arrays are ignored (but read: their size is bounded too)
             cols = _COLUMNS[key]
@@ -111,13 +134,19 @@ def _read_npz_dataset(p: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray | Non
             max_members=limits.DATASET_MAX_MEMBERS,
             budget=limits.FILE_MAX_BYTES,
             header_check=header_check,
+            kinds=limits.NPY_NUMERIC_KINDS + "U",
             what="the dataset",
         )
     missing = [k for k in ("x", "q") if k not in arrays]
     if missing:
         names = sorted(arrays)[:8]
         raise DatasetError(f"{p}: not a dataset (missing array {', '.join(missing)}; has {names})")
-    return arrays["x"], arrays["q"], arrays.get("area")
+    try:
+        tag = arrays.get(CONVENTION_KEY)
+        convention = check_convention(None if tag is None else str(tag), str(p))
+    except JointConventionError as exc:
+        raise DatasetError(str(exc)) from None
+    return arrays["x"], arrays["q"], arrays.get("area"), convention
 
 
 def _session_loader():

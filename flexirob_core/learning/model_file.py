@@ -3,7 +3,11 @@
 Layout of the archive (``np.load(path, allow_pickle=False)`` reads it):
 
 * ``__model__`` — a 0-d unicode array holding JSON
-  ``{"format": "flexirob-model", "version": 1, "learner": <name>, "params": <export_params config>}``
+  ``{"format": "flexirob-model", "version": 1, "learner": <name>, "params": <export_params config>,
+  "joint_convention": "lwr4-public"}``. Without ``joint_convention`` the model predicts joint
+  angles of the legacy LWR convention (written before it changed): :func:`model_from_arrays`
+  converts it exactly where the learner allows, else refuses it as to be retrained
+  (:mod:`flexirob_core.learning.convention_migration`).
 * ``arr.<name>`` — every array of :meth:`Learner.export_params`, float64.
 
 :func:`model_to_arrays` / :func:`model_from_arrays` give the same mapping in memory, so a
@@ -19,10 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from flexirob_core import limits
-from flexirob_core.errors import FlexirobError, LearnerError
+from flexirob_core.errors import FlexirobError, JointConventionError, LearnerError
 from flexirob_core.learning.base import Learner, learner_class
+from flexirob_core.learning.convention_migration import legacy_model_to_public
 from flexirob_core.persistence.atomic_file import atomic_write
 from flexirob_core.persistence.safe_zip import NpyHeader, read_npz
+from flexirob_core.robot.joint_convention import JOINT_CONVENTION, LEGACY_CONVENTION, check_convention
 
 FORMAT = "flexirob-model"
 VERSION = 1
@@ -34,7 +40,13 @@ MAX_FILE_BYTES = limits.FILE_MAX_BYTES  # refuse absurd files before reading the
 def model_to_arrays(learner: Learner) -> dict[str, np.ndarray]:
     """The learner's parameters as named arrays (the JSON metadata included as a string array)."""
     config, arrays = learner.export_params()
-    meta = {"format": FORMAT, "version": VERSION, "learner": learner.name, "params": config}
+    meta = {
+        "format": FORMAT,
+        "version": VERSION,
+        "learner": learner.name,
+        "params": config,
+        "joint_convention": JOINT_CONVENTION,
+    }
     out = {META_KEY: np.array(json.dumps(meta, allow_nan=False))}
     for k, v in arrays.items():
         out[ARRAY_PREFIX + k] = np.asarray(v, dtype=np.float64)
@@ -73,7 +85,11 @@ def model_from_arrays(arrays: dict[str, np.ndarray], source: str = "model") -> L
     params = {k[len(ARRAY_PREFIX) :]: np.asarray(v) for k, v in arrays.items() if k.startswith(ARRAY_PREFIX)}
     try:
         cls.check_params_bounds(meta["params"], {k: (v.shape, v.dtype) for k, v in params.items()})
+        if check_convention(meta.get("joint_convention"), source) == LEGACY_CONVENTION:
+            _, params = legacy_model_to_public(meta["learner"], meta["params"], params)
         return cls.import_params(meta["params"], params)
+    except JointConventionError as exc:
+        raise LearnerError(f"{source}: {exc}") from None
     except LearnerError as exc:
         raise LearnerError(f"{source}: {exc}") from None
     except (TypeError, ValueError, KeyError, AttributeError, OverflowError, MemoryError, RecursionError) as exc:

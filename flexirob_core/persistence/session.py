@@ -15,6 +15,14 @@ File format (docs/session-format.md): a zip archive with exactly two members,
 A session with a state stream is written as version 2, one without as version 1 (so older
 readers still open it); both versions are read.
 
+Joint convention: the manifest's ``joint_convention`` says which LWR IV joint signs its joint
+arrays use (``"lwr4-public"``, :mod:`flexirob_core.robot.joint_convention`); a file without it
+was written before the change (``"legacy"``: A2, A6 about +y). :func:`load_session` converts a
+legacy ``kuka_lwr4`` session on load (:func:`migrate_legacy_session`): every sample's q_init, q
+and q̇, the stream's q and q̇, the embedded scene's ``start_q`` and the trained model (exactly,
+or dropped with a note that it must be retrained); :attr:`Session.migration_notes` says what
+was done. Saving writes the current convention, so a migrated session is saved converted.
+
 :func:`save_session` writes atomically (temp file in the same folder, fsync, ``os.replace``), so a
 failed save leaves the previous file intact. :func:`load_session` is pure and validates
 everything before building anything; any problem raises :class:`SessionError` naming the file and
@@ -38,7 +46,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from flexirob_core import __version__, limits
-from flexirob_core.errors import FlexirobError, LearnerError, SceneError, SessionError
+from flexirob_core.errors import FlexirobError, JointConventionError, LearnerError, SceneError, SessionError
 from flexirob_core.persistence.atomic_file import atomic_write
 from flexirob_core.persistence.safe_zip import (
     READ_ERRORS,
@@ -56,6 +64,13 @@ from flexirob_core.persistence.stream import (
     expected_stream_arrays,
     stream_from_members,
     stream_to_members,
+)
+from flexirob_core.robot.joint_convention import (
+    JOINT_CONVENTION,
+    LEGACY_CONVENTION,
+    N_JOINTS,
+    check_convention,
+    legacy_to_public,
 )
 from flexirob_core.teaching.events import Event
 from flexirob_core.teaching.recorder import AreaRecord, concat_areas
@@ -105,6 +120,8 @@ class Session:
         stream: the state stream (format version 2), or None (version 1 files have none).
         format_version: file format version the session was read from (a new session: 1; it
             is written as 2 once it has a stream).
+        migration_notes: what loading converted (a legacy joint convention: module docstring);
+            empty for a current file. Not saved.
     """
 
     scene_name: str = ""
@@ -120,6 +137,7 @@ class Session:
     modified: str = field(default_factory=_now)
     format_version: int = 1
     stream: StateStream | None = None
+    migration_notes: list[str] = field(default_factory=list)
 
     def touch(self) -> None:
         """Set :attr:`modified` to now (save_session does not change its argument)."""
@@ -189,6 +207,7 @@ class _Manifest(_Strict):
     model: _Model | None
     evaluation: dict[str, Any] | None
     stream: StreamInfo | None = None  # format version 2 only
+    joint_convention: str | None = Field(default=None, max_length=32)  # None: legacy (module docstring)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -242,6 +261,7 @@ def _session_to_members(session: Session) -> tuple[bytes, dict[str, np.ndarray]]
         "created": session.created,
         "modified": session.modified,
         "robot": session.robot,
+        "joint_convention": JOINT_CONVENTION,
         "scene": {"name": session.scene_name, "text": session.scene_text},
         "areas": [{"name": a.name, "samples": len(a)} for a in session.areas],
         "events": [e.to_dict() for e in session.events],
@@ -502,6 +522,83 @@ def _build_session(m: _Manifest, arrays: dict[str, np.ndarray], where: str) -> S
     )
 
 
+# ---------------------------------------------------------------------------------------------
+# joint-convention migration (module docstring; docs/robot.md "Joint conventions")
+
+#: Robots whose joint convention changed (the URDFs of other robots never did).
+MIGRATED_ROBOTS = ("kuka_lwr4",)
+_START_Q_LINE = re.compile(r"^(\s*start_q\s*=\s*)\[[^\]]*\]", re.MULTILINE)
+
+
+def migrate_legacy_session(session: Session, where: str) -> list[str]:
+    """Convert ``session`` (read in the legacy joint convention) in place; return and record notes.
+
+    Sessions of robots other than the LWR IV are unchanged. Every joint array is converted by
+    :func:`~flexirob_core.robot.joint_convention.legacy_to_public` (exact: a sign flip); the
+    trained model by :func:`~flexirob_core.learning.convention_migration.legacy_model_to_public`,
+    or dropped (the samples stay) if its learner's models cannot be converted exactly. Raises
+    :class:`SessionError` if the embedded scene's ``start_q`` cannot be rewritten."""
+    if session.robot not in MIGRATED_ROBOTS:
+        return []
+    notes = []
+    n = 0
+    for area in session.areas:
+        area.q_init = legacy_to_public(area.q_init)
+        area.q = legacy_to_public(area.q)
+        area.dq = legacy_to_public(area.dq)
+        n += len(area)
+    if session.areas:
+        notes.append(f"{n} samples of {len(session.areas)} areas converted (A2, A6 negated)")
+    stream = session.stream
+    if stream is not None and len(stream.joint_names) == N_JOINTS:
+        for key in ("q", "dq"):
+            stream.columns[key] = legacy_to_public(stream.columns[key])
+        notes.append(f"state stream: q and q̇ of {len(stream)} rows converted")
+    text = _legacy_scene_text(session.scene_text, where)
+    if text != session.scene_text:
+        session.scene_text = text
+        notes.append("scene start_q converted")
+    if session.model is not None and session.learner_name is not None:
+        from flexirob_core.learning.convention_migration import legacy_model_to_public
+
+        config, arrays = session.model
+        try:
+            session.model = legacy_model_to_public(session.learner_name, config, arrays)
+            notes.append(f"{session.learner_name} model converted exactly")
+        except JointConventionError as exc:
+            session.model = None
+            notes.append(f"trained model dropped: {exc}")
+    session.migration_notes = [f"legacy joint convention: {m}" for m in notes]
+    return session.migration_notes
+
+
+def _legacy_scene_text(text: str, where: str) -> str:
+    """The scene text with its ``start_q`` (if any) converted from the legacy convention."""
+    if "start_q" not in text:
+        return text
+    from flexirob_core.cell.scene import scene_from_text
+
+    try:
+        scene = scene_from_text(text, f"{where}: scene")
+    except SceneError:
+        return text  # validation (import) reports it; nothing to convert in a broken scene
+    if scene.start_q is None:
+        return text
+    new_q = legacy_to_public(np.array(scene.start_q, float))
+    values = "[" + ", ".join(repr(float(v)) for v in new_q) + "]"
+    out, count = _START_Q_LINE.subn(lambda m: m.group(1) + values, text, count=1)
+    try:
+        ok = count == 1 and np.array_equal(scene_from_text(out, f"{where}: scene").start_q, new_q)
+    except SceneError:
+        ok = False
+    if not ok:
+        raise SessionError(
+            f"{where}: {MANIFEST}: scene.text: start_q of the legacy joint convention cannot be rewritten "
+            "(write it as one array `start_q = [...]` at the top of the scene)"
+        )
+    return out
+
+
 def _check_model(learner_name: str, config: dict, arrays: dict[str, np.ndarray], where: str) -> None:
     """Rebuild the network with its learner, if that learner is available, to catch mismatches."""
     from flexirob_core.learning.base import learner_class
@@ -572,9 +669,16 @@ def load_session(path: str | Path) -> Session:
     _check_counts(manifest, where)
     _check_scene_text(manifest, where)
     _check_learner_bounds(manifest, _expected_arrays(manifest, where), where)
+    try:
+        convention = check_convention(manifest.joint_convention, f"{where}: {MANIFEST}")
+    except JointConventionError as exc:
+        raise SessionError(str(exc)) from None
     arrays = _read_arrays(npz_bytes, manifest, where, MAX_TOTAL_BYTES - manifest_size)
     del npz_bytes  # the arrays are views of it until _build_session copies them
-    return _build_session(manifest, arrays, where)
+    session = _build_session(manifest, arrays, where)
+    if convention == LEGACY_CONVENTION:
+        migrate_legacy_session(session, where)
+    return session
 
 
 def _read_members(f: Any, where: str) -> tuple[_Manifest, int, io.BytesIO]:
