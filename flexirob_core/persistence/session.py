@@ -588,7 +588,8 @@ def _legacy_scene_text(text: str, where: str) -> str:
     values = "[" + ", ".join(repr(float(v)) for v in new_q) + "]"
     out, count = _START_Q_LINE.subn(lambda m: m.group(1) + values, text, count=1)
     try:
-        ok = count == 1 and np.array_equal(scene_from_text(out, f"{where}: scene").start_q, new_q)
+        got = scene_from_text(out, f"{where}: scene").start_q
+        ok = count == 1 and got is not None and np.array_equal(np.array(got), new_q)
     except SceneError:
         ok = False
     if not ok:
