@@ -133,7 +133,7 @@ def load_model(path: str | Path) -> Learner:
                 if h.dtype.kind != "U" or h.shape != () or h.dtype.itemsize // 4 > limits.MODEL_MAX_META_CHARS:
                     raise LearnerError(f"{p}: not a flexirob model (bad {META_KEY} entry)")
             elif h.dtype.kind not in limits.NPY_NUMERIC_KINDS:
-                raise LearnerError(f"{p}: array {key!r} has non-numeric dtype {h.dtype}")
+                raise LearnerError(f"{p}: not a flexirob model (array {key!r} has non-numeric dtype {h.dtype})")
 
         arrays = read_npz(
             f,
