@@ -1,7 +1,8 @@
 """The 3D view: the work cell drawn with viser, refreshed by a render loop at ~30 Hz.
 
 Static per scene: table, obstacles (grey; red while colliding), training and interpolation
-areas (translucent boxes), drawing planes. Per frame: the robot (``ViserUrdf.update_cfg``),
+areas (translucent boxes), drawing planes. Per frame: the robot (its links' poses,
+:mod:`app.robot_meshes`; pressing on a link grabs it where pressed),
 red overlays on colliding links (the URDF's collision geometry, one mesh per link, placed by
 the URDF's forward kinematics), the drag handles (transform controls that sit on their link
 unless a tab drags them — one set per tab, facing its camera: :mod:`app.handles`), force arrows,
@@ -10,16 +11,15 @@ hand is in highlighted with its constraint ✓/✗ in words, recorded samples co
 planned and executed trajectories, waypoints.
 
 Each frame takes one :class:`~app.status.Snapshot` from the façade (one short hold of its
-simulation lock) and sends to viser outside it. Only public viser API is used: the robot is a
-:class:`~viser.extras.ViserUrdf` built from a ``yourdfpy.URDF`` loaded here, and the collision
-overlay is built from a second ``yourdfpy.URDF`` with ``trimesh``.
+simulation lock) and sends to viser outside it. Only public viser API is used: the robot's links
+are frames with the URDF's visual meshes (``yourdfpy``), and the collision overlay is built from
+the URDF's collision geometry with ``trimesh``.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -27,16 +27,16 @@ import numpy as np
 import trimesh
 import viser
 import viser.transforms as vtf
-import yourdfpy
-from viser.extras import ViserUrdf
 
 from flexirob_core.cell.posture import constraint_words
+from flexirob_core.cell.workcell import GRAB
 from flexirob_core.execution.trajectory import DrawingPlane
 from flexirob_core.robot.model import LWR_SPEC
 
 from .handles import TabHandles
+from .robot_meshes import RobotMeshes, load_urdf, meshes_per_link
 from .status import Snapshot
-from .teaching_app import TeachingApp
+from .teaching_app import GRAB_LINKS, TeachingApp
 
 AREA_COLORS = [(52, 152, 219), (46, 204, 113), (155, 89, 182), (241, 196, 15), (230, 126, 34)]
 INTERP_COLOR = (149, 165, 166)
@@ -67,17 +67,6 @@ def _obstacle_node(server: viser.ViserServer, name: str, obstacle, color, opacit
     )
 
 
-def _load_urdf(path: Path, visual: bool, collision: bool) -> yourdfpy.URDF:
-    return yourdfpy.URDF.load(
-        path,
-        build_scene_graph=visual,
-        build_collision_scene_graph=collision,
-        load_meshes=visual,
-        load_collision_meshes=collision,
-        filename_handler=partial(yourdfpy.filename_handler_magic, dir=path.parent),
-    )
-
-
 class CollisionOverlay:
     """Red copies of the links' collision geometry, one mesh node per link, shown while it collides.
 
@@ -85,16 +74,8 @@ class CollisionOverlay:
     and then only the node's pose (base → link) is sent when the link is shown."""
 
     def __init__(self, server: viser.ViserServer, urdf_path: Path, root: str = "/robot_hit") -> None:
-        self.urdf = _load_urdf(urdf_path, visual=False, collision=True)
-        cscene = self.urdf.collision_scene
-        assert cscene is not None
-        parents = cscene.graph.transforms.parents
-        per_link: dict[str, list[trimesh.Trimesh]] = {}
-        for geom, mesh in cscene.geometry.items():
-            link = parents[geom]
-            m = mesh.copy()
-            m.apply_transform(self.urdf.get_transform(geom, link, collision_geometry=True))
-            per_link.setdefault(link, []).append(m)
+        self.urdf = load_urdf(urdf_path, visual=False, collision=True)
+        per_link = meshes_per_link(self.urdf, collision=True)
         self.nodes: dict[str, viser.MeshHandle] = {}
         for link, meshes in per_link.items():
             merged: Any = trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
@@ -147,7 +128,8 @@ class SceneView:
             cell_color=(200, 200, 200),
             section_color=(170, 170, 170),
         )
-        self.robot = ViserUrdf(server, _load_urdf(LWR_SPEC.urdf, visual=True, collision=False), root_node_name="/robot")
+        # The robot link by link; a press on a moving link grabs it there (app.grab).
+        self.robot = RobotMeshes(server, LWR_SPEC.urdf, GRAB_LINKS, on_grab=app.grab)
         self.robot_red = CollisionOverlay(server, LWR_SPEC.urdf)
         self.handle_names = ("hand", "elbow")
         self.tab_handles = TabHandles(server, app, app.note_drag_received)
@@ -174,6 +156,7 @@ class SceneView:
             )
             for n in self.handle_names
         }
+        self.force_names = (*self.handle_names, GRAB)  # force arrows and targets: also a grabbed point
         self.arrows = {
             n: server.scene.add_arrows(
                 f"/forces/{n}",
@@ -184,13 +167,13 @@ class SceneView:
                 head_length=0.03,
                 visible=False,
             )
-            for n in self.handle_names
+            for n in self.force_names
         }
         self.targets = {
             n: server.scene.add_icosphere(
                 f"/targets/{n}", radius=0.015, color=(255, 60, 60), opacity=0.6, visible=False
             )
-            for n in self.handle_names
+            for n in self.force_names
         }
         self.waypoint_gizmo = server.scene.add_transform_controls(
             "/waypoint_gizmo", scale=0.12, disable_rotations=True, depth_test=False, visible=False
@@ -307,7 +290,7 @@ class SceneView:
         with self.server.atomic():
             # Send joint updates only when the arm moved; the red overlay only while something collides.
             if self._last_q is None or np.max(np.abs(snap.q - self._last_q)) > 1e-5:
-                self.robot.update_cfg(snap.q)
+                self.robot.update(snap.q)
                 self._last_q = snap.q.copy()
                 self._red_stale = True
                 sent_q = True
@@ -324,7 +307,7 @@ class SceneView:
             if sent_q or self._shadow_q is None:
                 self._draw_depth(snap)
             self._draw_hot_area(snap)
-            for name in self.handle_names:
+            for name in self.force_names:
                 p = snap.handles[name]
                 f = snap.forces[name]
                 mag = float(np.linalg.norm(f))

@@ -156,6 +156,8 @@ class AppStatus:
     drag_trace: dict[str, Any]
     messages: tuple[str, ...]
     mode_history: tuple[str, ...]
+    #: The same changes with their simulated times: ((t, mode), …), newest last.
+    mode_log: tuple[tuple[float, str], ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
     #: Live teaching feedback (see TeachingApp.app_status): the area the hand is in, the
     #: constraint in words and ✓/✗, why nothing records, flagged-sample counts, per-area quality.
@@ -199,6 +201,7 @@ class AppStatus:
                 "drag_trace": self.drag_trace,
                 "messages": list(self.messages),
                 "mode_history": list(self.mode_history),
+                "mode_log": [[t, m] for t, m in self.mode_log],
                 "teaching": self.teaching,
                 **self.extra,
             }

@@ -45,7 +45,7 @@ from flexirob_core.cell.posture import (
     swivel_target,
 )
 from flexirob_core.cell.scene import Scene
-from flexirob_core.cell.workcell import WorkCell
+from flexirob_core.cell.workcell import GRAB, WorkCell
 from flexirob_core.errors import AppError, DragRefused, FlexirobError, SceneError
 from flexirob_core.execution.executor import Executor
 from flexirob_core.execution.trajectory import DrawingPlane
@@ -96,6 +96,8 @@ MAX_MESSAGES = 50
 MIN_SPEED, MAX_SPEED = 0.01, 0.5  # m/s, a stroke's or waypoint path's speed
 PULL_S = 2.0  # s (simulated): a slider's spring pull lasts this long after the slider last moved
 PULL_HANDLES = ("hand", "elbow", "wrist")  # the points a slider's pull acts on
+#: The links a press in the 3D view can take hold of (every link that moves; not the base).
+GRAB_LINKS = tuple(f"lwr_link_{k}" for k in range(1, 8))
 NOT_OWNER = "not-owner"  # the recording block of a tab that is not the one teaching
 OUTSIDE_BOXES = "outside-boxes"  # the recording block while the hand is in no training box
 
@@ -634,6 +636,29 @@ class TeachingApp:
             self._end_pull()  # a drag takes over from a slider's pull
             self._drag_owner = client_id
             self._dragging.add(handle)
+
+    def grab(self, client_id: int, link: str, phase: str, point: np.ndarray, pointer: np.ndarray) -> None:
+        """A press on ``link`` in the 3D view (:mod:`app.robot_meshes`): at "start" the grab
+        handle is attached where the link was pressed (``point``, world m), then pulled toward
+        the pointer on the plane through that point facing the camera (``pointer``); "end"
+        lets go. Nothing is set: the arm follows the spring's force, and records only once let
+        go and still. A refusal goes to the tab as a message (no exception reaches viser)."""
+        try:
+            if phase == "start":
+                with self._lock:
+                    self._may_move(client_id)
+                    self._end_pull()
+                    self._live_cell().attach_grab(link, point)
+                    self._drag_owner = client_id
+                    self._dragging.add(GRAB)
+                self.trace.received(GRAB)
+            elif phase == "update":
+                self.trace.received(GRAB)
+                self.drag_to(client_id, GRAB, pointer)
+            elif phase == "end":
+                self.drag_end(client_id, GRAB)
+        except (FlexirobError, ValueError) as exc:
+            self.say(f"tab {client_id}: could not take hold of {link} ({exc})")
 
     def _may_move(self, client_id: int) -> None:
         """Under the lock: refuse a move by ``client_id`` now, or note who moves (the recording gate)."""
@@ -1198,6 +1223,7 @@ class TeachingApp:
             live_err = None
             if self._current is not None and ex is not None and ex.result and ex.result.errors:
                 live_err = 1000.0 * ex.result.errors[-1]
+            mode_log = tuple((e.t, e.to_mode) for e in rec.events if e.kind == "mode")[-12:]
             status = AppStatus(
                 scene=scene.name,
                 scenes=self._scene_names,
@@ -1226,7 +1252,8 @@ class TeachingApp:
                 sim_max_lock_hold_ms=self._lock.max_hold_ms,
                 drag_trace={},
                 messages=(),
-                mode_history=tuple([e.to_mode for e in rec.events if e.kind == "mode"][-12:]),
+                mode_history=tuple(m for _, m in mode_log),
+                mode_log=mode_log,
                 teaching=self._teaching_status(cell, scene),
             )
         # Outside the lock: the trace has its own lock, the server's extras read viser's state.

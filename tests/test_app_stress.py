@@ -99,7 +99,7 @@ def _quiet(app: TeachingApp, seconds: float = 1.5, timeout: float = 20.0) -> Non
     last, since = None, time.monotonic()
     while time.monotonic() < deadline:
         s = app.status()
-        key = (s["mode"], len(s["mode_history"]), s["mode_history"][-1:], s["training"]["state"])
+        key = (s["mode"], tuple(map(tuple, s["mode_log"][-1:])), s["training"]["state"])
         if key != last:
             last, since = key, time.monotonic()
         elif (

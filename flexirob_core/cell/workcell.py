@@ -1,8 +1,8 @@
 """The work cell: the simulated robot in its scene, with everything that acts on it each millisecond.
 
 One :class:`WorkCell` owns the robot backend, the controllers' robot model, the interaction
-controller with its recorder, the collision monitor and the interaction handles (the hand and
-the elbow, pulled by capped springs). :meth:`WorkCell.step` is the 1 kHz loop::
+controller with its recorder, the collision monitor and the interaction handles (the hand, the
+elbow, the wrist and a point grabbed anywhere on a link, each pulled by a capped spring). :meth:`WorkCell.step` is the 1 kHz loop::
 
     state → handle forces → interaction controller (mode) → executor (if executing)
           → torque of the mode → backend step;  every 12 ms: collision check
@@ -34,6 +34,11 @@ from flexirob_core.robot.model import RobotModel
 from flexirob_core.teaching.events import Event
 from flexirob_core.teaching.interaction_controller import InteractionController, InteractionThresholds, Mode
 from flexirob_core.teaching.recorder import COLLIDING, OUTSIDE_AREA, Recorder, Sample
+
+#: The handle a person takes hold of anywhere on a link (see :meth:`WorkCell.attach_grab`).
+GRAB = "grab"
+#: A grabbed point lies within this distance of its link's frame origin (m).
+MAX_GRAB_OFFSET_M = 0.5
 
 
 @dataclass
@@ -105,6 +110,9 @@ class WorkCell:
             # The wrist (A6 centre): the virtual tutor steadies it, as a person holding the
             # robot's hand also sets which way the hand points.
             "wrist": Handle(HandlePoint(self.robot.spec.wrist_frame), self.robot.spec.wrist_frame),
+            # A point a person took hold of anywhere on a link (the browser's press on the arm):
+            # re-attached by attach_grab before each grab.
+            GRAB: Handle(HandlePoint(self.robot.spec.elbow_frame), self.robot.spec.elbow_frame),
         }
         self.executor = None  # an Executor while one runs (see execution.py)
         #: Also compute the minimum link–obstacle distance each cycle (the UI shows it; the
@@ -159,7 +167,7 @@ class WorkCell:
 
     # --- handles -------------------------------------------------------------------------------
     def set_handle(self, name: str, target: np.ndarray | None) -> None:
-        """Pull handle ``name`` ("hand", "elbow", "wrist") toward ``target`` (m), or release it (None)."""
+        """Pull handle ``name`` ("hand", "elbow", "wrist", "grab") toward ``target`` (m), or release it (None)."""
         if name not in self.handles:
             raise ValueError(f"unknown handle {name!r} (one of {', '.join(self.handles)})")
         if target is not None and not self.simulated:
@@ -168,6 +176,34 @@ class WorkCell:
                 f"({type(self.backend).__name__}) is moved by pushing the real arm"
             )
         self.handles[name].target = None if target is None else np.asarray(target, float).copy()
+
+    def attach_grab(self, link: str, point: np.ndarray) -> np.ndarray:
+        """Attach the grab handle to ``link`` at the world point ``point`` (m) of its surface,
+        where a person took hold of it; returns the point's offset in the link's frame (m).
+
+        Refused while the grab handle pulls, for a link that does not move (the base), and for
+        a point farther than :data:`MAX_GRAB_OFFSET_M` from the link's frame origin (no link
+        is that large: a point there is not on it)."""
+        robot = self.robot
+        if self.handles[GRAB].target is not None:
+            raise CommandRefused("the arm is already held at a grabbed point; let go first")
+        if not robot.model.existFrame(link):
+            raise ValueError(f"unknown link {link!r}")
+        fid = robot.model.getFrameId(link)
+        if robot.model.frames[fid].parentJoint == 0:
+            raise CommandRefused(f"{link} does not move: take hold of the arm above the base")
+        p = np.asarray(point, float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"the grab point must be 3 finite numbers, got {point!r}")
+        robot.forward(self.state.q)
+        offset = robot.data.oMf[fid].actInv(p)
+        if float(np.linalg.norm(offset)) > MAX_GRAB_OFFSET_M:
+            raise ValueError(
+                f"the grab point is {np.linalg.norm(offset):.2f} m from {link}'s origin; "
+                f"a point on the link is within {MAX_GRAB_OFFSET_M} m"
+            )
+        self.handles[GRAB] = Handle(HandlePoint(link, (float(offset[0]), float(offset[1]), float(offset[2]))), link)
+        return offset
 
     def release_all(self) -> None:
         for h in self.handles.values():

@@ -363,7 +363,9 @@ def _stream(w: _Writer, s: StateStream, robot: Any) -> None:
             norm = float(np.linalg.norm(f))
             if norm < 1e-6:
                 continue
-            frame = attach.get(h)
+            if h not in attach:  # a point grabbed on a link: where on it is not in the stream
+                continue
+            frame = attach[h]
             p = c["hand_position"][i] if frame is None else poses[frame][0]
             length = FORCE_ARROW_M_PER_N * norm
             arrows.append(

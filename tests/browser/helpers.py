@@ -95,6 +95,10 @@ class ServerProcess:
                     raise RuntimeError("flexirob serve did not become ready within 60 s")
                 time.sleep(0.2)
 
+    def modes_since(self, s: dict, t0: float) -> list[str]:
+        """The modes the arm switched to after simulated time ``t0`` (the status keeps the last 12)."""
+        return [m for t, m in s["mode_log"] if t > t0]
+
     def status(self) -> dict:
         with urllib.request.urlopen(self.tablet_url + "api/status", timeout=5) as r:
             return json.load(r)
@@ -109,6 +113,7 @@ class ServerProcess:
                 raise AssertionError(
                     f"timed out after {timeout} s waiting for {what}; last status: "
                     f"mode={s['mode']} samples={s['sample_count']} areas={s['areas']} "
+                    f"drag_owner={s.get('drag_owner')} teaching={s.get('teaching', {}).get('blocked')} "
                     f"training={s['training']} messages={s['messages']}"
                 )
             time.sleep(interval)

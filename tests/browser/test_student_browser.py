@@ -102,6 +102,14 @@ def test_student_teaches_both_areas_of_A_trains_and_executes(viewer, server):
         page.mouse.move(cx - 0.15 * box["width"] + 0.3 * box["width"] * a, cy + 0.2 * box["height"] * np.sin(np.pi * a))
     page.mouse.up()
     n = len(server.status()["trajectories"])
+    # Like a person: read the pad's line under the drawing, then press Execute once it is enabled.
+    msg = frame.locator("#msg")
+    deadline = time.monotonic() + 60
+    while not msg.inner_text().startswith("Preview:") and time.monotonic() < deadline:
+        time.sleep(0.2)
+    said = msg.inner_text()
+    print(f"student: the pad says {said!r}", file=sys.stderr)
+    assert said.startswith("Preview:") and frame.locator("#send").is_enabled(), said
     frame.locator("#send").click()
     s = server.wait_for(lambda s: len(s["trajectories"]) > n and s["trajectories"][-1]["done"], 90, "the stroke")
     last = s["trajectories"][-1]
@@ -156,18 +164,21 @@ def test_a_watching_tabs_drag_never_starts_an_area(viewer, browser, server):
         time.sleep(1.0)
         watcher = Student(server, other, other_client)
         n_areas = len(server.status()["areas"])
-        n_modes = len(server.status()["mode_history"])
+        t_modes = server.status()["t"]
         s = server.status()
         from .helpers import camera_axes
 
         _, r, _ = camera_axes(s, other_client)
         watcher.drag("hand", [k * 0.015 * r for k in range(1, 5)], hold_s=0.5)
-        server.wait_for(lambda s: "gravity_compensation" in s["mode_history"][n_modes:], 10, "the arm to move")
+        server.wait_for(lambda s: "gravity_compensation" in server.modes_since(s, t_modes), 10, "the arm to move")
         watcher.wait_text(r"this tab is watching", 10)
+        # Let go: the arm comes to rest (gravity compensation ends once it is still) and holds;
+        # 3 simulated seconds later it still holds and nothing has recorded.
+        server.wait_for(lambda s: s["mode"] != "gravity_compensation", 60, "the arm to come to rest")
         t0 = server.status()["t"]
-        s = server.wait_for(lambda s: s["t"] >= t0 + 3.0, 60, "3 simulated seconds after letting go")
+        s = server.wait_for(lambda s: s["t"] >= t0 + 3.0, 60, "3 simulated seconds after it came to rest")
         assert s["recording_area"] is None and s["mode"] == "holding" and len(s["areas"]) == n_areas
-        assert "impedance" not in s["mode_history"][n_modes:]
+        assert "impedance" not in server.modes_since(s, t_modes)
         shot(other, "s05_watching_tab")
     finally:
         other.context.close()
@@ -188,11 +199,13 @@ def test_joint_and_swivel_sliders_move_the_arm_through_the_modes(viewer, server)
     page.get_by_text("Move the arm without dragging").click()
     time.sleep(0.5)
     s0 = server.status()
-    n_modes = len(s0["mode_history"])
+    t_modes = s0["t"]
     a1 = s0["q"][0]
     target = a1 + math.radians(25)
     _click_slider(page, 0, (math.degrees(target) + 170) / 340)
-    s = server.wait_for(lambda s: "gravity_compensation" in s["mode_history"][n_modes:], 10, "the pull to grab the arm")
+    s = server.wait_for(
+        lambda s: "gravity_compensation" in server.modes_since(s, t_modes), 10, "the pull to grab the arm"
+    )
     s = server.wait_for(lambda s: abs(s["q"][0] - a1) > math.radians(10), 30, "A1 to follow the pull")
     shot(page, "s06_joint_slider")
     # The pull ends by itself; the arm, let go and still, records in a box or holds outside one.
@@ -202,9 +215,9 @@ def test_joint_and_swivel_sliders_move_the_arm_through_the_modes(viewer, server)
     server.wait_for(lambda s: s["mode"] == "holding", 10, "holding")
     phi0 = server.status()["teaching"]["swivel"]
     hand0 = np.array(server.status()["hand"])
-    n_modes = len(server.status()["mode_history"])
+    t_modes = server.status()["t"]
     _click_slider(page, 6, (math.degrees(phi0) + 30 + 180) / 360)
-    server.wait_for(lambda s: "gravity_compensation" in s["mode_history"][n_modes:], 10, "the swivel pull")
+    server.wait_for(lambda s: "gravity_compensation" in server.modes_since(s, t_modes), 10, "the swivel pull")
     s = server.wait_for(lambda s: abs(s["teaching"]["swivel"] - phi0) > math.radians(12), 30, "the elbow to swivel")
     assert np.linalg.norm(np.array(s["hand"]) - hand0) < 0.04  # the hand stays (self-motion)
     server.wait_for(lambda s: s["mode"] in ("impedance", "holding"), 40, "the pull to end")

@@ -17,12 +17,14 @@ import pytest
 from .helpers import (
     ARTIFACTS,
     ServerProcess,
+    camera_axes,
     canvas_size,
     drag_handle,
     not_blank,
     open_viewer,
     pad_frame,
     pad_points_px,
+    project,
 )
 
 pytestmark = pytest.mark.browser
@@ -68,10 +70,10 @@ def test_page_loads_and_3d_view_is_not_blank(viewer, server):
 def test_mouse_drag_on_hand_moves_robot_into_gravity_compensation(viewer, server):
     page, client = viewer
     before = np.array(server.status()["hand"])
-    n_modes = len(server.status()["mode_history"])
+    t_modes = server.status()["t"]
     drag_handle(server, page, client, "hand", axis=2, offsets_m=np.linspace(0.0, 0.10, 12), step_s=0.03, release=False)
     s = server.wait_for(
-        lambda s: "gravity_compensation" in s["mode_history"][n_modes:], 5, "gravity compensation while dragging"
+        lambda s: "gravity_compensation" in server.modes_since(s, t_modes), 5, "gravity compensation while dragging"
     )
     assert s["drag_owner"] == int(client)
     shot(page, "02_dragging")
@@ -80,6 +82,38 @@ def test_mouse_drag_on_hand_moves_robot_into_gravity_compensation(viewer, server
     moved = np.linalg.norm(np.array(s["hand"]) - before)
     assert moved > 0.02, f"the hand moved only {moved * 1000:.1f} mm"
     assert s["hand"][2] > before[2]
+
+
+def test_pressing_on_the_arm_grabs_it_where_pressed(viewer, server):
+    """No handle: press on the upper arm itself and pull; the link is held at that point."""
+    page, client = viewer
+    server.wait_for(lambda s: s["mode"] == "holding", 30, "the arm at rest")
+    s = server.status()
+    shoulder, elbow = np.array([0.0, 0.0, 0.31]), np.asarray(s["elbow"], float)
+    on_arm = shoulder + 0.6 * (elbow - shoulder)  # on the orange upper arm, away from the handles
+    # Sideways (the camera's right): across the upper arm, so the pull turns it about the
+    # shoulder (a pull along the arm would only stretch the spring).
+    _, r, _ = camera_axes(s, client)
+    w, h = canvas_size(page)
+    t_modes = s["t"]
+    page.mouse.move(*project(s, client, on_arm, w, h))
+    page.mouse.down()
+    try:
+        for k in range(1, 11):
+            page.mouse.move(*project(s, client, on_arm + k * 0.012 * r, w, h))
+            time.sleep(0.05)
+        s = server.wait_for(lambda s: s["forces"].get("grab", 0.0) > 1.0, 10, "the grabbed point to pull")
+        assert s["drag_owner"] == int(client)
+        server.wait_for(
+            lambda s: "gravity_compensation" in server.modes_since(s, t_modes), 10, "gravity compensation while held"
+        )
+        s = server.wait_for(
+            lambda s: (np.asarray(s["elbow"]) - elbow) @ r > 0.02, 20, "the elbow to follow the grabbed upper arm"
+        )
+        shot(page, "02b_grabbed_arm")
+    finally:
+        page.mouse.up()
+    s = server.wait_for(lambda s: s["drag_owner"] is None and s["forces"].get("grab", 0.0) == 0.0, 10, "letting go")
 
 
 def test_second_tab_drag_is_refused_with_a_message(viewer, browser, server):
