@@ -258,7 +258,7 @@ class InteractionController:
         if self.mode is Mode.EXECUTING:
             return "the robot is executing a trajectory"
         if self.mode is Mode.GRAVITY_COMPENSATION and self._held:  # the first thing to do, whatever else
-            return "you are holding a handle — let go to start recording here"
+            return "you are holding the arm — let go to start recording here"
         blocked = self.recording_blocked_reason
         if blocked is not None:
             return blocked

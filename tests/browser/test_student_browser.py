@@ -148,7 +148,7 @@ def test_holding_a_handle_still_for_3_s_records_nothing(viewer, server):
         s = server.status()
         assert s["mode"] == "gravity_compensation" and s["recording_area"] is None, s["mode"]
         assert s["teaching"]["inside"]  # in the box, still, no force — and yet nothing records
-        student.wait_text(r"Not recording: you are holding a handle — let go", 5)
+        student.wait_text(r"Not recording: you are holding the arm — let go", 5)
         shot(page, "s04_held_still")
     finally:
         page.mouse.up()
