@@ -88,9 +88,11 @@ from flexirob_core.learning.base import (
 from flexirob_core.learning.normaliser import Normaliser
 
 try:
+    from flexirob_core.learning.reservoir_kernels import jagged_diagonal as _jagged_diagonal
     from flexirob_core.learning.reservoir_kernels import sweep_kernel as _sweep_kernel
 except ImportError:  # numba missing: the numpy reference path still works
     _sweep_kernel = None  # type: ignore[assignment]
+    _jagged_diagonal = None  # type: ignore[assignment]
 
 BACKENDS = ("auto", "numba", "numpy")
 
@@ -226,14 +228,16 @@ class ReservoirLearner(Learner):
         """Derived forms of the fixed weights; call after replacing w_res or w_fb."""
         # numpy: CSR pays off for W_res only (~2 % dense: 5 µs vs 11 µs per product at N = 300).
         self._w_res_csr = sp.csr_matrix(self.w_res)
-        # numba: W_res as CSR too (1.9 µs vs 4 µs dense at N = 300, bit-identical to scipy's
-        # CSR product: same summation order); W_fb transposed so its product is a vector loop.
+        # numba: W_res in jagged-diagonal form (same terms in the same order as scipy's CSR
+        # product, so bit-identical to it, ≈ 25 % faster than CSR in the kernel: no mispredicted
+        # exit per row); W_fb transposed so its product is a vector loop.
         csr = self._w_res_csr
-        self._w_res_parts = (
-            csr.indptr.astype(np.int64),
-            csr.indices.astype(np.int64),
-            np.ascontiguousarray(csr.data, dtype=np.float64),
-        )
+        if _jagged_diagonal is not None:
+            self._w_res_parts = _jagged_diagonal(
+                csr.indptr.astype(np.int64),
+                csr.indices.astype(np.int64),
+                np.ascontiguousarray(csr.data, dtype=np.float64),
+            )
         self._w_fb_t = np.ascontiguousarray(self.w_fb.T, dtype=np.float64)
 
     # --- dynamics -----------------------------------------------------------------------------
@@ -283,16 +287,17 @@ class ReservoirLearner(Learner):
         y = np.zeros(c.n_reservoir) if y is None else np.array(y, dtype=np.float64)
         q_fb = np.zeros(self.n_out) if q_fb is None else np.array(q_fb, dtype=np.float64)
         out = np.empty((len(drive), self.n_out))
-        indptr, indices, data = self._w_res_parts
+        perm, jd_ptr, jd_col, jd_val = self._w_res_parts
         _sweep_kernel(
             np.ascontiguousarray(drive, dtype=np.float64),
             tgt,
             adapt,
             adapt and c.teacher_forcing,
             c.cycles,
-            indptr,
-            indices,
-            data,
+            perm,
+            jd_ptr,
+            jd_col,
+            jd_val,
             self._w_fb_t,
             w_out,
             gain,

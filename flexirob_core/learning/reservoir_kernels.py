@@ -13,9 +13,15 @@ and intrinsic plasticity (eqs. 4–5) at every iteration, exactly as the numpy r
     q_fb = q̂  (or the target with teacher forcing)
 
 Only the summation order of the three dot products differs from numpy/BLAS (fixed here, so a
-compiled run is bit-reproducible): W_res y is summed over each CSR row in column order — the
+compiled run is bit-reproducible): W_res y is summed over each row's entries in column order — the
 same order as scipy's CSR mat-vec, so that term is bit-identical —, W_fb q_fb over the 7 columns
-in order, and y·y and W_out y with 8 interleaved partial sums. ``exp`` is LLVM's/libm's rather than
+in order, and y·y and W_out y with 8 interleaved partial sums.
+
+W_res is stored in jagged-diagonal form (JAD, see :func:`jagged_diagonal`): rows sorted by their
+number of entries, longest first, and the w-th entries of all rows that have one stored
+together. The product then runs diagonal by diagonal over independent rows — no branch on each
+row's length (with CSR's ≈ 6 entries per row the loop exit is mispredicted on every row) — and
+still adds each row's terms in column order, starting from 0.0, exactly as CSR does. ``exp`` is LLVM's/libm's rather than
 numpy's SIMD one. No fast-math: no reassociation, no fused multiply-add.
 
 Kept free of any import from the package so that a spawned training process loads it from the
@@ -28,6 +34,31 @@ import numpy as np
 from numba import njit
 
 _LANES = 8
+
+
+def jagged_diagonal(
+    indptr: np.ndarray, indices: np.ndarray, data: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """JAD form (perm, jd_ptr, jd_col, jd_val) of a CSR matrix (plain numpy, built once per network).
+
+    ``perm[r]`` is the row stored at position r (rows by decreasing length, ties in row order);
+    diagonal w holds entry w of rows perm[0 : jd_ptr[w + 1] − jd_ptr[w]], at
+    ``jd_col/jd_val[jd_ptr[w] + r]``.
+    """
+    lengths = np.diff(indptr).astype(np.int64)
+    perm = np.argsort(-lengths, kind="stable").astype(np.int64)
+    width = int(lengths.max()) if len(lengths) else 0
+    counts = np.array([np.count_nonzero(lengths > w) for w in range(width)], dtype=np.int64)
+    jd_ptr = np.zeros(width + 1, dtype=np.int64)
+    jd_ptr[1:] = np.cumsum(counts)
+    jd_col = np.empty(int(jd_ptr[-1]), dtype=np.int64)
+    jd_val = np.empty(int(jd_ptr[-1]), dtype=np.float64)
+    for w in range(width):
+        rows = perm[: counts[w]]
+        src = indptr[rows] + w
+        jd_col[jd_ptr[w] : jd_ptr[w + 1]] = indices[src]
+        jd_val[jd_ptr[w] : jd_ptr[w + 1]] = data[src]
+    return perm, jd_ptr, jd_col, jd_val
 
 
 @njit(cache=True, nogil=True)
@@ -83,9 +114,10 @@ def sweep_kernel(
     adapt,
     teacher_forcing,
     cycles,
-    indptr,
-    indices,
-    data,
+    perm,
+    jd_ptr,
+    jd_col,
+    jd_val,
     w_fb_t,
     w_out,
     a,
@@ -102,7 +134,7 @@ def sweep_kernel(
 
     State ``y`` (N) and ``q_fb`` (n_out) are read and updated in place; with ``adapt`` the
     readout ``w_out`` (n_out×N), gains ``a`` and biases ``b`` are updated in place towards
-    ``target`` (n×n_out). ``W_res`` is CSR (``indptr``, ``indices``, ``data``), ``w_fb_t`` is
+    ``target`` (n×n_out). ``W_res`` is in JAD form (:func:`jagged_diagonal`), ``w_fb_t`` is
     W_fbᵀ (n_out×N, contiguous). Writes the last iteration's q̂ of each sample to ``out``.
     """
     n = drive.shape[0]
@@ -110,6 +142,7 @@ def sweep_kernel(
     n_out = w_out.shape[0]
     x = np.empty(n_res)
     f = np.empty(n_res)
+    w_y = np.empty(n_res)  # (W_res y) in JAD row order
     q_hat = np.empty(n_out)
     c = np.empty(n_out)
     for k in range(n):
@@ -122,11 +155,15 @@ def sweep_kernel(
                 for i in range(n_res):
                     f[i] += w_fb_t[j, i] * qj
             # x = (d + W_res y) + W_fb q_fb with the *previous* y, then the new y
-            for i in range(n_res):
-                s = 0.0
-                for jj in range(indptr[i], indptr[i + 1]):
-                    s += data[jj] * y[indices[jj]]
-                x[i] = (drive[k, i] + s) + f[i]
+            for r in range(n_res):
+                w_y[r] = 0.0
+            for w in range(jd_ptr.shape[0] - 1):
+                p0 = jd_ptr[w]
+                for r in range(jd_ptr[w + 1] - p0):
+                    w_y[r] += jd_val[p0 + r] * y[jd_col[p0 + r]]
+            for r in range(n_res):
+                i = perm[r]
+                x[i] = (drive[k, i] + w_y[r]) + f[i]
             for i in range(n_res):
                 y[i] = 1.0 / (1.0 + np.exp(-(a[i] * x[i] + b[i])))
             for i in range(n_out):
