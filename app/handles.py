@@ -34,9 +34,11 @@ from flexirob_core.errors import DragRefused
 
 HANDLE_SCALE = 0.35  # gizmo scale S: a square ≈ 8 cm wide, 8.5 cm up/aside of the point
 SQUARE_AT = 0.243  # square centre along each of its plane's axes, in units of S
+SQUARE_WIDTH = 0.23  # the square's side, in units of S
 FLOOR_Z = 0.002  # m: the floor handle lies just above the table top (z = 0)
 COLORS = {"hand": (230, 126, 34), "elbow": (52, 152, 219)}
 LABELS = {"hand": "hand — drag the square", "elbow": "elbow — drag the square"}
+_HANDLE_OF = {"hand_floor": "hand"}  # gizmo → the façade's handle it pulls
 
 
 def camera_axes(position, look_at, up) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -71,6 +73,9 @@ class _TabHandles:
     dragging: set[str] = field(default_factory=set)
     floor_z: float = 0.0  # hand height when the floor drag began
     shown: dict[str, np.ndarray] = field(default_factory=dict)  # last positions sent
+    #: A press on a link that landed on one of this tab's squares (drawn in front of the arm):
+    #: (gizmo name, the square's centre at the press, its plane's normal) — see take_press.
+    pressed: tuple[str, np.ndarray, np.ndarray] | None = None
 
 
 class TabHandles:
@@ -156,20 +161,11 @@ class TabHandles:
             g.wxyz = tuple(vtf.SO3.from_matrix(R).wxyz)
 
     def _wire(self, tab: _TabHandles, name: str, g: viser.TransformControlsHandle) -> None:
-        app = self.app
-        handle = "hand" if name == "hand_floor" else name
+        handle = _HANDLE_OF.get(name, name)
 
         @g.on_drag_start
         def _(event: viser.TransformControlsEvent) -> None:
-            try:
-                app.drag_start(tab.client.client_id, handle)
-            except DragRefused as exc:
-                app.say(f"tab {tab.client.client_id}: drag of the {handle} refused ({exc})")
-                tab.client.add_notification("Robot busy", str(exc), color="orange", auto_close_seconds=6.0)
-                return
-            tab.dragging.add(name)
-            if name == "hand_floor":
-                tab.floor_z = float(app.handle_position("hand")[2])
+            self._start(tab, name)
 
         @g.on_update
         async def _(event: viser.TransformControlsEvent) -> None:
@@ -177,19 +173,127 @@ class TabHandles:
 
         @g.on_update
         def _(event: viser.TransformControlsEvent) -> None:
-            if name not in tab.dragging:
-                return
-            p = np.asarray(g.position, float)
-            if name == "hand_floor":
-                p = np.array([p[0], p[1], tab.floor_z])  # the floor moves the hand at its height
-            app.drag_to(tab.client.client_id, handle, p)
+            self._to(tab, name, np.asarray(g.position, float))
 
         @g.on_drag_end
         def _(event: viser.TransformControlsEvent) -> None:
-            if name in tab.dragging:
-                tab.dragging.discard(name)
-                app.drag_end(tab.client.client_id, handle)
-                self._orient(tab)
+            self._end(tab, name)
+
+    def _start(self, tab: _TabHandles, name: str) -> None:
+        """A drag of gizmo ``name`` begins (its square pressed)."""
+        app, handle = self.app, _HANDLE_OF.get(name, name)
+        try:
+            app.drag_start(tab.client.client_id, handle)
+        except DragRefused as exc:
+            app.say(f"tab {tab.client.client_id}: drag of the {handle} refused ({exc})")
+            tab.client.add_notification("Robot busy", str(exc), color="orange", auto_close_seconds=6.0)
+            return
+        tab.dragging.add(name)
+        if name == "hand_floor":
+            tab.floor_z = float(app.handle_position("hand")[2])
+
+    def _to(self, tab: _TabHandles, name: str, p: np.ndarray) -> None:
+        """Gizmo ``name`` is at ``p`` (its point, world m): pull the handle there."""
+        if name not in tab.dragging:
+            return
+        if name == "hand_floor":
+            p = np.array([p[0], p[1], tab.floor_z])  # the floor moves the hand at its height
+        self.app.drag_to(tab.client.client_id, _HANDLE_OF.get(name, name), p)
+
+    def _end(self, tab: _TabHandles, name: str) -> None:
+        if name in tab.dragging:
+            tab.dragging.discard(name)
+            self.app.drag_end(tab.client.client_id, _HANDLE_OF.get(name, name))
+            self._orient(tab)
+
+    # -- a press on the arm that lands on a square ----------------------------------------------
+    def take_press(self, client_id: int, phase: str, screen: np.ndarray, pointer: np.ndarray) -> bool:
+        """Route a press on a link that lies under one of the tab's squares to that square.
+
+        The squares are drawn in front of everything, but the browser hands a press to the
+        nearest object it hits, which may be the link behind a square: what one sees on top
+        must be what one drags. ``screen`` is the press in OpenCV screen coordinates (0..1),
+        ``pointer`` the pointer on the camera-facing plane through the pressed point (world,
+        m). Returns True if the press is (or was, for its updates and end) a square's drag:
+        the pointer's ray from the camera is intersected with that square's plane, and the
+        handle's point follows the square as in a drag of the square itself."""
+        with self._lock:
+            tab = self._tabs.get(client_id)
+        if tab is None:
+            return False
+        if phase == "start":
+            name = self._square_under(tab, np.asarray(screen, float))
+            if name is None:
+                return False
+            centre, normal = self._square(tab, name)
+            tab.pressed = (name, centre, normal)
+            self._start(tab, name)
+            return True
+        if tab.pressed is None:
+            return False
+        name, centre, normal = tab.pressed
+        if phase == "update" and name in tab.dragging:
+            cam = np.asarray(tab.client.camera.position, float)
+            ray = np.asarray(pointer, float) - cam
+            denom = float(ray @ normal)
+            if abs(denom) > 1e-9:
+                hit = cam + ray * float((centre - cam) @ normal) / denom
+                point0 = tab.shown[name]
+                target = point0 + (hit - centre)
+                g = tab.floor if name == "hand_floor" else tab.gizmos[name]
+                g.position = (float(target[0]), float(target[1]), float(target[2]))  # the square follows
+                self._to(tab, name, target)
+        elif phase == "end":
+            tab.pressed = None
+            self._end(tab, name)
+        return True
+
+    def _offset(self, tab: _TabHandles, name: str) -> np.ndarray:
+        """World offset of gizmo ``name``'s square from its point (module docstring)."""
+        if name == "hand_floor":
+            return SQUARE_AT * HANDLE_SCALE * np.array([1.0, 1.0, 0.0])
+        cam = tab.client.camera
+        f, r, u = camera_axes(cam.position, cam.look_at, cam.up_direction)
+        return handle_frame(name, f, r, u)[1]
+
+    def _square(self, tab: _TabHandles, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(centre, plane normal) of the square of gizmo ``name`` now (world)."""
+        cam = tab.client.camera
+        f, _, _ = camera_axes(cam.position, cam.look_at, cam.up_direction)
+        normal = np.array([0.0, 0.0, 1.0]) if name == "hand_floor" else f
+        return tab.shown[name] + self._offset(tab, name), normal
+
+    def _square_under(self, tab: _TabHandles, screen: np.ndarray) -> str | None:
+        """The gizmo whose square contains the screen point (OpenCV 0..1), nearest centre first."""
+        cam = tab.client.camera
+        try:
+            f, r, u = camera_axes(cam.position, cam.look_at, cam.up_direction)
+            t, aspect = float(np.tan(cam.fov / 2.0)), float(cam.aspect)
+        except Exception:  # the camera state has not arrived yet
+            return None
+        pos = np.asarray(cam.position, float)
+
+        def to_screen(x: np.ndarray) -> np.ndarray:
+            d = x - pos
+            z = max(float(d @ f), 1e-6)
+            return np.array([(d @ r / (z * t * aspect) + 1) / 2, (1 - d @ u / (z * t)) / 2])
+
+        best: tuple[float, str] | None = None
+        half = 0.5 * SQUARE_WIDTH * HANDLE_SCALE
+        for name in (*tab.gizmos, "hand_floor"):
+            if name not in tab.shown:
+                continue
+            centre, normal = self._square(tab, name)
+            a = np.cross(normal, r if abs(float(normal @ r)) < 0.9 else u)
+            a /= np.linalg.norm(a)
+            b = np.cross(normal, a)
+            corners = [to_screen(centre + half * (sa * a + sb * b)) for sa in (-1, 1) for sb in (-1, 1)]
+            lo, hi = np.min(corners, axis=0), np.max(corners, axis=0)
+            if np.all(screen >= lo) and np.all(screen <= hi):
+                dist = float(np.linalg.norm(screen - to_screen(centre)))
+                if best is None or dist < best[0]:
+                    best = (dist, name)
+        return None if best is None else best[1]
 
     # -- per frame -------------------------------------------------------------------------------
     def update(self, points: dict[str, np.ndarray]) -> None:

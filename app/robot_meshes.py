@@ -7,8 +7,7 @@ viser's scene-node drags: pressing on a link and moving the pointer grabs the li
 point under the pointer* (``SceneNodeDragEvent.start_position``, world) and pulls that point
 toward the pointer projected on the plane through it facing the camera
 (``end_position``) — two dimensions at once, as the mouse moves. What a grab does is the
-caller's (``on_grab(client_id, link, phase, grab_point, pointer_point)``); here it is only
-drawing and events.
+caller's (``on_grab(LinkPress)``); here it is only drawing and events.
 
 Only public viser API (scene frames, ``add_mesh_trimesh``, ``on_drag``) and yourdfpy's URDF.
 """
@@ -16,6 +15,7 @@ Only public viser API (scene frames, ``add_mesh_trimesh``, ``on_drag``) and your
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -26,8 +26,20 @@ import viser
 import viser.transforms as vtf
 import yourdfpy
 
-#: ``on_grab(client_id, link, phase, grab_point, pointer_point)``; phase "start" | "update" | "end".
-GrabCallback = Callable[[int, str, str, np.ndarray, np.ndarray], None]
+
+@dataclass(frozen=True)
+class LinkPress:
+    """One event of a press-and-drag on a link (viser's ``SceneNodeDragEvent``, world m)."""
+
+    client_id: int
+    link: str
+    phase: str  # "start" | "update" | "end"
+    point: np.ndarray  # the pressed point on the link's surface (live: it moves with the link)
+    pointer: np.ndarray  # the pointer on the camera-facing plane through the pressed point
+    screen: np.ndarray  # where the press began on the screen, OpenCV coordinates 0..1
+
+
+GrabCallback = Callable[[LinkPress], None]
 
 
 def load_urdf(path: Path, visual: bool, collision: bool) -> yourdfpy.URDF:
@@ -87,11 +99,14 @@ class RobotMeshes:
         @node.on_drag
         def _(event: Any) -> None:
             on_grab(
-                int(event.client_id),
-                link,
-                str(event.phase),
-                np.asarray(event.start_position, float),
-                np.asarray(event.end_position, float),
+                LinkPress(
+                    int(event.client_id),
+                    link,
+                    str(event.phase),
+                    np.asarray(event.start_position, float),
+                    np.asarray(event.end_position, float),
+                    np.asarray(event.start_screen_pos, float),
+                )
             )
 
     def update(self, q: np.ndarray) -> None:

@@ -34,7 +34,7 @@ from flexirob_core.execution.trajectory import DrawingPlane
 from flexirob_core.robot.model import LWR_SPEC
 
 from .handles import TabHandles
-from .robot_meshes import RobotMeshes, load_urdf, meshes_per_link
+from .robot_meshes import LinkPress, RobotMeshes, load_urdf, meshes_per_link
 from .status import Snapshot
 from .teaching_app import GRAB_LINKS, TeachingApp
 
@@ -129,7 +129,7 @@ class SceneView:
             section_color=(170, 170, 170),
         )
         # The robot link by link; a press on a moving link grabs it there (app.grab).
-        self.robot = RobotMeshes(server, LWR_SPEC.urdf, GRAB_LINKS, on_grab=app.grab)
+        self.robot = RobotMeshes(server, LWR_SPEC.urdf, GRAB_LINKS, on_grab=self._link_pressed)
         self.robot_red = CollisionOverlay(server, LWR_SPEC.urdf)
         self.handle_names = ("hand", "elbow")
         self.tab_handles = TabHandles(server, app, app.note_drag_received)
@@ -274,6 +274,13 @@ class SceneView:
                     next_t = max(last + 0.5 * period, time.perf_counter())  # the schedule shifts
                     time.sleep(max(0.0, next_t - time.perf_counter()))
                     break
+
+    def _link_pressed(self, press: LinkPress) -> None:
+        """A press on a link grabs it there — unless it lies under one of the tab's squares
+        (drawn in front of the arm): then it drags that square."""
+        if self.tab_handles.take_press(press.client_id, press.phase, press.screen, press.pointer):
+            return
+        self.app.grab(press.client_id, press.link, press.phase, press.point, press.pointer)
 
     @property
     def fps(self) -> float:

@@ -634,6 +634,9 @@ class TeachingApp:
         with self._lock:
             self._may_move(client_id)
             self._end_pull()  # a drag takes over from a slider's pull
+            if GRAB in self._dragging:  # and from a grab of the link behind the handle's square
+                self._live_cell().set_handle(GRAB, None)
+                self._dragging.discard(GRAB)
             self._drag_owner = client_id
             self._dragging.add(handle)
 
@@ -646,6 +649,8 @@ class TeachingApp:
         try:
             if phase == "start":
                 with self._lock:
+                    if self._drag_owner == client_id and self._dragging - {"pull", GRAB}:
+                        return  # the press was on a handle's square in front of the link: that drag wins
                     self._may_move(client_id)
                     self._end_pull()
                     self._live_cell().attach_grab(link, point)

@@ -79,6 +79,8 @@ class Student:
             self.page.mouse.move(x, y)
             if step_s:
                 time.sleep(step_s)
+        grabbed = self.server.status()["forces"].get("grab", 0.0)
+        assert grabbed == 0.0, f"the press on the {handle} square also grabbed the link behind it ({grabbed:.1f} N)"
         if until is not None:
             deadline = time.monotonic() + 4.0
             while time.monotonic() < deadline and not until(self.server.status()):

@@ -2,7 +2,7 @@
 
 One ``flexirob serve`` for the module, driven through the page like a person would: the tests
 run in file order and build on each other (load → drag → refuse a second tab → teach → train →
-draw → execute → tablet page → export/import → bad upload). Screenshots of the key states go
+draw → execute → tablet page → export/import → bad upload → grab the arm where pressed). Screenshots of the key states go
 to ``test-artifacts/``; the student test (test_student_browser.py) refreshes ``docs/screenshot.png``.
 """
 
@@ -76,44 +76,13 @@ def test_mouse_drag_on_hand_moves_robot_into_gravity_compensation(viewer, server
         lambda s: "gravity_compensation" in server.modes_since(s, t_modes), 5, "gravity compensation while dragging"
     )
     assert s["drag_owner"] == int(client)
+    assert s["forces"]["grab"] == 0.0, "the press on the handle's square also grabbed the link behind it"
     shot(page, "02_dragging")
     page.mouse.up()
     s = server.wait_for(lambda s: s["drag_owner"] is None, 5, "the drag to end")
     moved = np.linalg.norm(np.array(s["hand"]) - before)
     assert moved > 0.02, f"the hand moved only {moved * 1000:.1f} mm"
     assert s["hand"][2] > before[2]
-
-
-def test_pressing_on_the_arm_grabs_it_where_pressed(viewer, server):
-    """No handle: press on the upper arm itself and pull; the link is held at that point."""
-    page, client = viewer
-    server.wait_for(lambda s: s["mode"] == "holding", 30, "the arm at rest")
-    s = server.status()
-    shoulder, elbow = np.array([0.0, 0.0, 0.31]), np.asarray(s["elbow"], float)
-    on_arm = shoulder + 0.6 * (elbow - shoulder)  # on the orange upper arm, away from the handles
-    # Sideways (the camera's right): across the upper arm, so the pull turns it about the
-    # shoulder (a pull along the arm would only stretch the spring).
-    _, r, _ = camera_axes(s, client)
-    w, h = canvas_size(page)
-    t_modes = s["t"]
-    page.mouse.move(*project(s, client, on_arm, w, h))
-    page.mouse.down()
-    try:
-        for k in range(1, 11):
-            page.mouse.move(*project(s, client, on_arm + k * 0.012 * r, w, h))
-            time.sleep(0.05)
-        s = server.wait_for(lambda s: s["forces"].get("grab", 0.0) > 1.0, 10, "the grabbed point to pull")
-        assert s["drag_owner"] == int(client)
-        server.wait_for(
-            lambda s: "gravity_compensation" in server.modes_since(s, t_modes), 10, "gravity compensation while held"
-        )
-        s = server.wait_for(
-            lambda s: (np.asarray(s["elbow"]) - elbow) @ r > 0.02, 20, "the elbow to follow the grabbed upper arm"
-        )
-        shot(page, "02b_grabbed_arm")
-    finally:
-        page.mouse.up()
-    s = server.wait_for(lambda s: s["drag_owner"] is None and s["forces"].get("grab", 0.0) == 0.0, 10, "letting go")
 
 
 def test_second_tab_drag_is_refused_with_a_message(viewer, browser, server):
@@ -281,3 +250,35 @@ def test_bad_upload_shows_an_error_and_changes_nothing(viewer, server, tmp_path)
     shot(page, "11_bad_upload")
     s = server.status()
     assert s["areas"] == before["areas"] and s["trained"] == before["trained"] and s["scene"] == before["scene"]
+
+
+def test_pressing_on_the_arm_grabs_it_where_pressed(viewer, server):
+    """No handle: press on the upper arm itself and pull; the link is held at that point."""
+    page, client = viewer
+    server.wait_for(lambda s: s["mode"] == "holding", 30, "the arm at rest")
+    s = server.status()
+    shoulder, elbow = np.array([0.0, 0.0, 0.31]), np.asarray(s["elbow"], float)
+    on_arm = shoulder + 0.6 * (elbow - shoulder)  # on the orange upper arm, away from the handles
+    # Sideways (the camera's right): across the upper arm, so the pull turns it about the
+    # shoulder (a pull along the arm would only stretch the spring).
+    _, r, _ = camera_axes(s, client)
+    w, h = canvas_size(page)
+    t_modes = s["t"]
+    page.mouse.move(*project(s, client, on_arm, w, h))
+    page.mouse.down()
+    try:
+        for k in range(1, 11):
+            page.mouse.move(*project(s, client, on_arm + k * 0.012 * r, w, h))
+            time.sleep(0.05)
+        s = server.wait_for(lambda s: s["forces"].get("grab", 0.0) > 1.0, 10, "the grabbed point to pull")
+        assert s["drag_owner"] == int(client)
+        server.wait_for(
+            lambda s: "gravity_compensation" in server.modes_since(s, t_modes), 10, "gravity compensation while held"
+        )
+        s = server.wait_for(
+            lambda s: (np.asarray(s["elbow"]) - elbow) @ r > 0.02, 20, "the elbow to follow the grabbed upper arm"
+        )
+        shot(page, "02b_grabbed_arm")
+    finally:
+        page.mouse.up()
+    s = server.wait_for(lambda s: s["drag_owner"] is None and s["forces"].get("grab", 0.0) == 0.0, 10, "letting go")
