@@ -3,8 +3,8 @@
 Kinds of data (every sample comes from forward kinematics or from the simulated robot's physics):
 
 * ``synthetic``    — tests/synthetic.py ``two_area_dataset(180)``: two IK-followed helices, 360 samples;
-* ``wiggle s``     — ``two_posture_wiggles(160, seed=s)``: two postures, helix-like ±0.18 rad wiggles on
-  six joints, 320 samples (the kind that needed ≈ 600 epochs / 30 s);
+* ``wiggle s``     — ``two_posture_wiggles(160, seed=s)``, s = 0, 1, 2: two postures, helix-like ±0.18 rad
+  wiggles on six joints, 320 samples (the kind that needed ≈ 600 epochs / 30 s);
 * ``tutor X``      — a session of setup X taught by the virtual tutor (``pipeline.teach(X)``);
 * ``hand-drag A``  — a browser-like session of setup A: the hand handle (the browser's capped spring)
   is dragged to each area with the elbow handle, let go, then wandered by hand-like smooth random
@@ -12,9 +12,12 @@ Kinds of data (every sample comes from forward kinematics or from the simulated 
 
 Sessions are taught once and cached as ``.npz`` (x, q, area) in ``--cache`` (teaching one takes
 ≈ 20–40 s of CPU). For each data set and learner configuration it prints epochs, the final MSE,
-CPU seconds of the fitting process (``time.process_time``, both threads) and wall seconds.
+CPU seconds of the fitting process (``time.process_time``, both threads) and wall seconds, and
+the 1-minute load average before and after (the machine is shared: wall seconds depend on it).
+``--heldout`` instead fits on 4 of every 5 samples and prints the mean joint-vector error (degrees)
+on the 5th (interpolation between taught samples), to compare what the configurations learn.
 
-    python benchmarks/bench_training_speed.py                  # all kinds, default + fast
+    python benchmarks/bench_training_speed.py                  # all kinds, all configs
     python benchmarks/bench_training_speed.py --kinds synthetic wiggle1 --configs fast
 """
 
@@ -42,6 +45,7 @@ SETUPS = ("A", "B", "C", "D", "D*")
 CONFIGS: dict[str, dict] = {
     "paper (default)": {},
     "fast": dict(FAST_START),
+    "fast, Table I η": {**FAST_START, "eta_bpdc": 0.015},  # the start alone, no deviation from Table I
 }
 
 
@@ -127,6 +131,7 @@ def cached(cache: Path, tag: str, make: Callable[[], tuple]) -> tuple[np.ndarray
 def data_sets(kinds: list[str], cache: Path) -> dict[str, tuple]:
     makers: dict[str, Callable[[], tuple]] = {
         "synthetic": lambda: two_area_dataset(180, seed=0),
+        "wiggle0": lambda: two_posture_wiggles(160, seed=0),
         "wiggle1": lambda: two_posture_wiggles(160, seed=1),
         "wiggle2": lambda: two_posture_wiggles(160, seed=2),
         "hand-drag A": lambda: hand_drag_session("A"),
@@ -137,17 +142,21 @@ def data_sets(kinds: list[str], cache: Path) -> dict[str, tuple]:
     for kind in kinds:
         if kind not in makers:
             raise SystemExit(f"unknown kind {kind!r}; known: {', '.join(makers)}")
-        out[kind] = makers[kind]() if kind in ("synthetic", "wiggle1", "wiggle2") else cached(cache, kind, makers[kind])
+        out[kind] = (
+            makers[kind]() if kind == "synthetic" or kind.startswith("wiggle") else cached(cache, kind, makers[kind])
+        )
     return out
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    default_kinds = ["synthetic", "wiggle1", "wiggle2", *[f"tutor {s}" for s in SETUPS], "hand-drag A"]
+    default_kinds = ["synthetic", "wiggle0", "wiggle1", "wiggle2", *[f"tutor {s}" for s in SETUPS], "hand-drag A"]
     ap.add_argument("--kinds", nargs="+", default=default_kinds, help="data sets (default: all)")
     ap.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
     ap.add_argument("--max-epochs", type=int, default=1000)
     ap.add_argument("--cache", type=Path, default=Path("/tmp/flexirob_bench_sessions"))
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--heldout", action="store_true", help="fit on 4/5 of each set, report the error on the rest")
     args = ap.parse_args(argv)
     ReservoirLearner(n_reservoir=8, max_epochs=1).fit(np.random.default_rng(0).random((12, 3)), np.zeros((12, 7)))
     print(
@@ -155,23 +164,31 @@ def main(argv: list[str] | None = None) -> int:
         f"Python {platform.python_version()}, numpy {np.__version__}"
     )
     sets = data_sets(args.kinds, args.cache)
-    header = (
-        f"{'data':14s} {'n':>5s} {'config':16s} {'epochs':>7s} {'conv':>5s} {'MSE':>7s} {'CPU s':>7s} {'wall s':>7s}"
-    )
+    last = "held-out °" if args.heldout else "wall s"
+    header = f"{'data':14s} {'n':>5s} {'config':16s} {'epochs':>7s} {'conv':>5s} {'MSE':>7s} {'CPU s':>7s} {last:>10s}"
     print(header)
     print("-" * len(header))
     for kind, (x, q, _) in sets.items():
+        test = np.arange(len(x)) % 5 == 4 if args.heldout else np.zeros(len(x), dtype=bool)
         for cname in args.configs:
-            net = ReservoirLearner(seed=0, max_epochs=args.max_epochs, **CONFIGS[cname])
+            net = ReservoirLearner(seed=args.seed, max_epochs=args.max_epochs, **CONFIGS[cname])
             c0, t0 = time.process_time(), time.perf_counter()
-            r = net.fit(x, q)
+            r = net.fit(x[~test], q[~test])
             cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+            if args.heldout:
+                err = np.degrees(np.linalg.norm(net.predict(x[test]) - q[test], axis=1)).mean()
+                tail = f"{err:10.2f}"
+            else:
+                tail = f"{wall:10.2f}"
             print(
-                f"{kind:14s} {len(x):5d} {cname:16s} {r.epochs:7d} {'yes' if r.converged else 'no':>5s} "
-                f"{r.mse:7.3f} {cpu:7.2f} {wall:7.2f}",
+                f"{kind:14s} {r.samples:5d} {cname:16s} {r.epochs:7d} {'yes' if r.converged else 'no':>5s} "
+                f"{r.mse:7.3f} {cpu:7.2f} {tail}",
                 flush=True,
             )
-    print("(seed 0; CPU = process time of the fit incl. the overlapped evaluation thread; wall depends on load)")
+    print(
+        f"(seed {args.seed}; CPU = process time of the fit incl. the overlapped evaluation thread; "
+        f"wall depends on load: 1-min load average now {os.getloadavg()[0]:.1f})"
+    )
     return 0
 
 

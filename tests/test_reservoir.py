@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from synthetic import two_area_dataset
+from synthetic import two_area_dataset, two_posture_wiggles
 
 from flexirob_core.errors import DatasetError, LearnerError, TrainingCancelled
 from flexirob_core.learning.reservoir import ReservoirConfig, ReservoirLearner
@@ -236,8 +236,9 @@ def test_fast_start_is_a_named_option_off_by_default():
     from flexirob_core.learning.reservoir import FAST_START
 
     default, fast = ReservoirConfig(), ReservoirConfig.fast()
-    assert (default.gain_init, default.eta_bpdc) == (1.0, 0.015)
-    assert (fast.gain_init, fast.eta_bpdc) == (FAST_START["gain_init"], FAST_START["eta_bpdc"])
+    assert (default.gain_init, default.bias_init, default.mu, default.eta_bpdc) == (1.0, 0.0, 0.2, 0.015)
+    for key, value in FAST_START.items():
+        assert getattr(fast, key) == value != getattr(default, key), key
     assert ReservoirConfig.fast(seed=3).seed == 3 and fast.eta_ip == default.eta_ip and fast.cycles == default.cycles
     with pytest.raises(LearnerError, match="gain_init"):
         ReservoirConfig.fast(gain_init=0.0)
@@ -252,3 +253,47 @@ def test_fast_start_reaches_the_criterion_sooner(data):
     assert r_fast.converged and r_fast.mse < 0.2
     r_paper = ReservoirLearner(max_epochs=r_fast.epochs).fit(x, q)
     assert not r_paper.converged and min(r_paper.mse_history) > 0.2
+
+
+def test_fast_start_reaches_the_criterion_on_the_wiggle_set_deterministically():
+    """The two-posture wiggle set (the paper default needs ≈ 900 epochs on it) is met within 20
+    epochs by the fast start, with the same epochs, MSE history and weights on a second run."""
+    x, q, _ = two_posture_wiggles(160, seed=1)
+    runs = []
+    for _ in range(2):
+        net = ReservoirLearner(ReservoirConfig.fast(seed=0, max_epochs=20))
+        runs.append((net.fit(x, q), net.export_params()[1]))
+    (r0, a0), (r1, a1) = runs
+    assert r0.converged and r0.mse < 0.2 and r0.epochs <= 20
+    assert r0.mse_history == r1.mse_history and r0.epochs == r1.epochs
+    for k in a0:
+        assert np.array_equal(a0[k], a1[k]), k
+    paper = ReservoirLearner(max_epochs=r0.epochs).fit(x, q)
+    assert not paper.converged and min(paper.mse_history) > 0.5
+
+
+def test_jagged_diagonal_form_holds_the_csr_matrix_exactly():
+    """W_res's JAD form (the kernel's layout) has every entry once, rows by decreasing length,
+    each row's entries in column order; empty rows and an empty matrix are fine."""
+    import scipy.sparse as sp
+
+    from flexirob_core.learning.reservoir_kernels import jagged_diagonal
+
+    rng = np.random.default_rng(0)
+    dense = np.where(rng.random((9, 9)) < 0.3, rng.uniform(-1, 1, (9, 9)), 0.0)
+    dense[4] = 0.0  # an empty row
+    for w in (dense, np.zeros((5, 5))):
+        csr = sp.csr_matrix(w)
+        perm, jd_ptr, jd_col, jd_val = jagged_diagonal(csr.indptr, csr.indices, csr.data)
+        assert sorted(perm) == list(range(len(w)))
+        lengths = np.diff(csr.indptr)[perm]
+        assert np.all(np.diff(lengths) <= 0)
+        rebuilt = np.zeros_like(w)
+        last_col = np.full(len(w), -1)
+        for d in range(len(jd_ptr) - 1):
+            for r in range(jd_ptr[d + 1] - jd_ptr[d]):
+                i, j = perm[r], jd_col[jd_ptr[d] + r]
+                assert j > last_col[i]  # column order within a row, as CSR sums it
+                last_col[i] = j
+                rebuilt[i, j] = jd_val[jd_ptr[d] + r]
+        assert np.array_equal(rebuilt, w) and len(jd_val) == csr.nnz

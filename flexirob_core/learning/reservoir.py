@@ -49,6 +49,8 @@ Interpretation decisions (the paper leaves them open; see docs/reservoir.md):
   then one evaluation sweep without adaptation (state reset); stop when the evaluation MSE is
   below ``mse_threshold`` (0.2) or after ``max_epochs`` (1000).
 * μ = 0.2 (desired mean activity; the paper does not give it), initial gains a = 1, biases b = 0.
+  :data:`FAST_START` (``ReservoirConfig.fast()``) is a documented option with other values for
+  these three (and η_BPDC) that reaches the criterion 10–60× sooner; it is not the default.
 
 Determinism: all random weights come from ``numpy.random.default_rng(seed)``; the update order
 is fixed, so one seed gives bit-identical weights.
@@ -99,15 +101,24 @@ BACKENDS = ("auto", "numba", "numpy")
 PAPER_CYCLES = 100
 """Table I's "cycles"."""
 
-FAST_START: dict[str, float] = {"gain_init": 40.0, "eta_bpdc": 0.05}
-"""Documented deviation for fast training (off by default; ``ReservoirConfig.fast()``).
+FAST_START: dict[str, float] = {"gain_init": 80.0, "bias_init": -5.0, "mu": 0.05, "eta_bpdc": 0.05}
+"""Documented option for fast training (off by default; ``ReservoirConfig.fast()``).
 
-The paper gives no initial gain a_i; IP (eq. 5) grows it from our a = 1 roughly as
-a² ≈ 1 + 2 η_IP · (adapting iterations), i.e. by ≈ 1 per epoch on 320 samples × 10 cycles, and
-the readout can only fit the non-affine part of a taught map once a·x spans the logistic's
-curved range (a ≈ 20–40 for Table I's ±0.1 input weights). Starting there (a = 40) skips that
-slow phase; IP then adapts a and b by the paper's rule. BPDC's η = 0.05 instead of Table I's
-0.015 is the deviation proper. Everything else (eqs. 3–5, cycles, epochs, criterion) is unchanged.
+Everything of BPDC + IP stays: eqs. 3–5, Table I's weights, η_IP, cycles, epochs and the
+criterion. Three of the four values are ones the paper does not give:
+
+* initial gain a = 80 (ours otherwise 1): IP (eq. 5, Δa ≈ η_IP/a) grows a only as
+  a² ≈ 1 + 2 η_IP · (adapting iterations), ≈ +1 in a² per epoch on 320 samples × 10 cycles, and
+  with Table I's ±0.1 input weights the states are nearly affine in (u, q̂) until a ≈ 20–40 — the
+  readout cannot fit a non-affine map before that (the paper default's hundreds of epochs);
+* IP's desired mean activity μ = 0.05 (ours otherwise 0.2) and initial bias b = −5 (otherwise
+  0, so that a·x + b starts in the range IP drives it to): sparser activity shrinks the
+  common-mode component of the states y > 0, which dominates the normalised-LMS step of eq. 3;
+  the readout's small-eigenvalue directions, where the non-affine part of the map lives, then
+  converge several times faster (normalised state correlation: ≈ 10 eigenvalues > 10⁻³ at μ = 0.2);
+* η_BPDC = 0.05 instead of Table I's 0.015 is the one deviation from a value the paper gives
+  (with 0.015 the same start needs ≈ 1.4× the epochs on the wiggle sets).
+
 Measured in docs/reservoir.md and ``benchmarks/bench_training_speed.py``.
 """
 
@@ -137,7 +148,7 @@ class ReservoirConfig:
 
     @classmethod
     def fast(cls, **overrides) -> ReservoirConfig:
-        """Table I with :data:`FAST_START` (initial gain 40, η_BPDC 0.05) and ``overrides``."""
+        """Table I with :data:`FAST_START` (a = 80, b = −5, μ = 0.05, η_BPDC 0.05) and ``overrides``."""
         return cls(**{**FAST_START, **overrides}).validated()
 
     def validated(self) -> ReservoirConfig:
