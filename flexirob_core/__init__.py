@@ -38,7 +38,7 @@ if TYPE_CHECKING:
     from .robot import CollisionMonitor, JointState, PybulletPlant, RobotBackend, RobotModel, RobotSpec
     from .teaching import InteractionController, Mode, Recorder, VirtualTutor
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 _EXPORTS: dict[str, str] = {
     "RobotModel": ".robot",
