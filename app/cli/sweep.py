@@ -70,11 +70,12 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from flexirob_core.evaluation.sweep_report import load_table, report_text, write_figures
+    from flexirob_core.evaluation.sweep_report import load_table, report_text, sweep_progress, write_figures
 
     directory = Path(args.dir)
     rows = load_table(directory)
-    text = report_text(rows)
+    progress = sweep_progress(directory, rows)  # a partial sweep says "n of N tasks"
+    text = report_text(rows, progress)
     print(text)
     from flexirob_core.evaluation.sweep import write_text
 
@@ -82,6 +83,6 @@ def _report(args: argparse.Namespace) -> int:
     fig_dir = Path(args.figures) if args.figures else directory / "figures"
     if fig_dir.exists() and not fig_dir.is_dir():
         raise ArgumentValueError(f"--figures {fig_dir} is a file, not a folder")
-    for path in write_figures(rows, fig_dir):
+    for path in write_figures(rows, fig_dir, progress):
         print(f"figure {path}")
     return 0

@@ -9,6 +9,10 @@ finished no asterisk) are left out and n says how many remain.
 
 Study only: ``final_vs_cad_ratio`` is derived per seed as the learner's last asterisk in A over
 the CAD model's median asterisk in A of the same seed and options (< 1: better than CAD).
+
+A partial sweep (interrupted, or still running) is reported as such: :func:`sweep_progress`
+expands the folder's ``spec.toml`` (the spec of the last run) and counts which of its tasks have
+a result, so the report and the figures say "n of N tasks" and list the cells' missing seeds.
 """
 
 from __future__ import annotations
@@ -58,6 +62,56 @@ def stat(values: Sequence[Any]) -> Stat:
         return Stat(1, mean, None, None)
     std = math.sqrt(sum((x - mean) ** 2 for x in xs) / (n - 1))
     return Stat(n, mean, std, float(stdtrit(n - 1, 0.975)) * std / math.sqrt(n))
+
+
+@dataclass(frozen=True)
+class SweepProgress:
+    """How much of the folder's spec has finished: ``missing`` names, per cell, the seeds not run."""
+
+    finished: int
+    total: int
+    missing: tuple[str, ...]
+
+    @property
+    def complete(self) -> bool:
+        return self.finished >= self.total
+
+    def text(self) -> str:
+        if self.complete:
+            return f"{self.finished} of {self.total} tasks of spec.toml finished (complete)"
+        return f"PARTIAL SWEEP: {self.finished} of {self.total} tasks of spec.toml finished; not yet run: " + "; ".join(
+            self.missing
+        )
+
+
+def sweep_progress(directory: str | Path, rows: list[dict[str, Any]]) -> SweepProgress | None:
+    """Which tasks of DIR/spec.toml (expanded with this code version) ``rows`` hold; None without
+    a spec.toml. A result of another code version or scene is not one of the spec's tasks (its
+    key differs), so it does not count: the spec's task reruns."""
+    from flexirob_core.errors import SweepSpecError
+    from flexirob_core.evaluation.sweep import expand, load_spec
+
+    path = Path(directory) / "spec.toml"
+    if not path.is_file():
+        return None
+    try:
+        spec = load_spec(path)
+    except SweepSpecError as exc:
+        raise SweepError(f"{path}: the folder's spec cannot be read, so its progress is unknown: {exc}") from None
+    done = {r["key"] for r in rows}
+    tasks = expand(spec)
+    missing: dict[str, list[int]] = {}
+    for t in tasks:
+        if t.key in done:
+            continue
+        swept = {k: t.config[k] for k in spec.config_axes}
+        parts = [t.setup or "", t.learner, ", ".join(f"{k}={v}" for k, v in {**swept, **t.options}.items())]
+        missing.setdefault(" ".join(p for p in parts if p), []).append(t.seed)
+    return SweepProgress(
+        finished=sum(t.key in done for t in tasks),
+        total=len(tasks),
+        missing=tuple(f"{c} seeds {', '.join(map(str, sorted(set(ss))))}" for c, ss in missing.items()),
+    )
 
 
 def load_table(directory: str | Path) -> list[dict[str, Any]]:
@@ -221,19 +275,24 @@ def _study_text(groups: dict[tuple, list]) -> list[str]:
             if key == "final_vs_cad_ratio":
                 better = _paper_study("ends_better_than_cad", name)
                 p = None if better is None else ("< 1" if better else "≥ 1")
-            lines.append(f"  {text:<34} {s.text():<40}" + (f" paper {p}" if p is not None else ""))
+            shown = s.text() + (f" (n = {s.n})" if s.n != len(rs) else "")  # e.g. a seed whose CAD run is missing
+            lines.append(f"  {text:<34} {shown:<40}" + (f" paper {p}" if p is not None else ""))
     return lines
 
 
-def report_text(rows: list[dict[str, Any]]) -> str:
-    """The summary of a sweep's rows (module docstring), one block per cell."""
+def report_text(rows: list[dict[str, Any]], progress: SweepProgress | None = None) -> str:
+    """The summary of a sweep's rows (module docstring), one block per cell; with ``progress``
+    it says how many of the spec's tasks have finished — first thing if the sweep is partial."""
     rows = _derive(rows)
-    out: list[str] = []
+    partial = progress is not None and not progress.complete
+    out: list[str] = [progress.text(), ""] if partial and progress is not None else []
     for experiment, fmt in (("table2", _table2_text), ("study", _study_text)):
         rs = [r for r in rows if r["experiment"] == experiment]
         if rs:
             out += fmt(cells(rs)) + [""]
     out.append(_cost(rows))
+    if progress is not None and not partial:
+        out.append(progress.text())
     return "\n".join(out).rstrip()
 
 
@@ -272,14 +331,18 @@ def _bars(ax, labels: list[str], series: dict[str, list[Stat]], paper: list[floa
     ax.set_ylim(bottom=0)  # every plotted metric is a count, a duration or an error ≥ 0
 
 
-def write_figures(rows: list[dict[str, Any]], fig_dir: str | Path) -> list[Path]:
-    """Bar charts with 95 % t-interval error bars and the paper's values as black bars."""
+def write_figures(rows: list[dict[str, Any]], fig_dir: str | Path, progress: SweepProgress | None = None) -> list[Path]:
+    """Bar charts with 95 % t-interval error bars and the paper's values as black bars; a partial
+    sweep's figures say "n of N tasks" in their title."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     rows = _derive(rows)
+    partial = (
+        "" if progress is None or progress.complete else f" — partial: {progress.finished} of {progress.total} tasks"
+    )
     d = Path(fig_dir)
     d.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []
@@ -311,7 +374,9 @@ def write_figures(rows: list[dict[str, Any]], fig_dir: str | Path) -> list[Path]
                 _bars(ax, setups, series, paper, ylabel)
                 ax.set_title(area)
             axes[0][0].legend(fontsize=7)
-            fig.suptitle(f"Table II sweep: {metric.replace('_', ' ')} (error bars: 95 % t-interval over seeds)")
+            fig.suptitle(
+                f"Table II sweep: {metric.replace('_', ' ')} (error bars: 95 % t-interval over seeds){partial}"
+            )
             fig.tight_layout()
             path = d / f"table2_{metric}.png"
             fig.savefig(path, dpi=110)
@@ -330,7 +395,7 @@ def write_figures(rows: list[dict[str, Any]], fig_dir: str | Path) -> list[Path]
             _bars(ax, labels, {"ours": stats}, paper if paper_key else None, "")
             ax.set_title(text, fontsize=9)
             ax.tick_params(axis="x", labelrotation=45, labelsize=7)
-        fig.suptitle("iCub study sweep (error bars: 95 % t-interval over seeds; black: paper)")
+        fig.suptitle(f"iCub study sweep (error bars: 95 % t-interval over seeds; black: paper){partial}")
         fig.tight_layout()
         path = d / "study.png"
         fig.savefig(path, dpi=110)
