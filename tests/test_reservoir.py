@@ -297,3 +297,16 @@ def test_jagged_diagonal_form_holds_the_csr_matrix_exactly():
                 last_col[i] = j
                 rebuilt[i, j] = jd_val[jd_ptr[d] + r]
         assert np.array_equal(rebuilt, w) and len(jd_val) == csr.nnz
+
+
+def test_training_worker_starts_the_tool_from_the_fast_start():
+    """The browser tool trains through the worker: its reservoir fits use FAST_START under the
+    caller's options; ``tool_start=False`` keeps the paper's defaults; other learners get nothing."""
+    from flexirob_core.learning.reservoir import FAST_START
+    from flexirob_core.learning.training_worker import TrainingWorker
+
+    x, q, _ = two_area_dataset(20, seed=0)
+    assert TrainingWorker("reservoir", x, q, {"seed": 3}).options == {**FAST_START, "seed": 3}
+    assert TrainingWorker("reservoir", x, q, {"mu": 0.1}).options["mu"] == 0.1
+    assert TrainingWorker("reservoir", x, q, {"seed": 3}, tool_start=False).options == {"seed": 3}
+    assert TrainingWorker("esn-ridge", x, q).options == {}

@@ -14,6 +14,12 @@ validated in the caller *before* the child starts, so bad data is a :class:`Data
 construction time. A child that dies without a final message (``os._exit``, a signal, an
 out-of-memory kill) becomes a :class:`TrainingError` in the caller, never a hang.
 
+The worker is the browser tool's way to train, so its fits start from :data:`TOOL_START` — for
+the reservoir the documented fast start (:data:`~flexirob_core.learning.reservoir.FAST_START`,
+docs/reservoir.md: the paper's criterion in well under a second on taught sessions where Table
+I's start needs up to ≈ 900 epochs). The caller's options override it; ``tool_start=False`` gives
+the learner's own defaults (the paper's values, as ``flexirob reproduce`` uses them).
+
 Use::
 
     w = TrainingWorker("reservoir", x, q, {"seed": 1}).start()
@@ -36,6 +42,7 @@ import numpy as np
 from flexirob_core import errors
 from flexirob_core.errors import FlexirobError, LearnerError, TrainingCancelled, TrainingError
 from flexirob_core.learning.base import FitProgress, FitResult, Learner, learner_class, validate_dataset
+from flexirob_core.learning.reservoir import FAST_START
 
 if TYPE_CHECKING:
     from multiprocessing.connection import Connection
@@ -45,6 +52,9 @@ if TYPE_CHECKING:
     # What ``mp.get_context(name)`` returns for a start method: a context with a ``Process``
     # class (the stubs type a context chosen by a runtime string as BaseContext, which has none).
     _StartContext: TypeAlias = DefaultContext | SpawnContext | ForkContext | ForkServerContext
+
+TOOL_START: dict[str, dict[str, Any]] = {"reservoir": dict(FAST_START)}
+"""Options a worker's fit starts from, per learner, under the caller's options (module docstring)."""
 
 CANCEL_GRACE_S = 0.4
 """Seconds between SIGTERM and SIGKILL on cancel; the child is gone well within 1 s."""
@@ -73,12 +83,20 @@ class TrainingWorker:
     """One background training run (see the module docstring). Thread-safe."""
 
     def __init__(
-        self, learner: str, x: np.ndarray, q: np.ndarray, options: dict[str, Any] | None = None, context: str = "spawn"
+        self,
+        learner: str,
+        x: np.ndarray,
+        q: np.ndarray,
+        options: dict[str, Any] | None = None,
+        context: str = "spawn",
+        *,
+        tool_start: bool = True,
     ) -> None:
         learner_class(learner)  # unknown name → LearnerError now, not in the child
         self.x, self.q = validate_dataset(x, q)  # bad data → DatasetError now
         self.learner_name = learner
-        self.options = dict(options or {})
+        start = TOOL_START.get(learner, {}) if tool_start else {}
+        self.options = {**start, **(options or {})}
         self._ctx = cast("_StartContext", mp.get_context(context))
         self._lock = threading.RLock()
         self._proc: BaseProcess | None = None
