@@ -114,9 +114,16 @@ def _wiggle_until_recording(server, page, client) -> None:
 
     box = load_scene(scene_path("A")).training_areas["left"]
     student = Student(server, page, client)
-    student.hand_in_plane(np.array([*server.status()["hand"][:2], box.center[2]]))
-    student.hand_on_floor(box.center)
-    server.wait_for(lambda s: s["mode"] == "impedance", 20, "impedance (recording) after the arm keeps still")
+    for _attempt in range(3):  # as a person does: look at the panel, correct, let go again
+        hand = np.asarray(server.status()["hand"], float)
+        if abs(hand[2] - box.center[2]) > 0.02:
+            student.hand_in_plane(np.array([*hand[:2], box.center[2]]))
+        student.hand_on_floor(box.center)
+        s = server.wait_for(lambda s: s["mode"] in ("impedance", "holding"), 20, "the arm to settle")
+        if s["mode"] == "impedance":
+            return
+    shot(page, "04_not_recording_FAILED")
+    raise AssertionError(f"no recording after 3 tries; the panel says: {student.panel()[:900]}")
 
 
 def test_teach_train_draw_execute_through_the_ui(viewer, server):
