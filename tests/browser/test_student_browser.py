@@ -10,7 +10,6 @@ back. Figures (drags, simulated seconds, sample quality per area) are printed fo
 from __future__ import annotations
 
 import math
-import os
 import shutil
 import sys
 import time
@@ -23,16 +22,7 @@ from flexirob_core.cell.scene import load_scene, scene_path
 from .helpers import ARTIFACTS, ROOT, ServerProcess, open_viewer
 from .student import Student
 
-# Not yet reliable: on this 2-core machine under load, 2–4 of these 5 tests time out in a full
-# run (each passes alone on a quiet machine). Until they are, CI leaves them out and they run on
-# request: FLEXIROB_STUDENT_TESTS=1 python3 -m pytest -m browser tests/browser/test_student_browser.py
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(
-        os.environ.get("FLEXIROB_STUDENT_TESTS") != "1",
-        reason="scripted-student browser tests are not yet reliable under load; set FLEXIROB_STUDENT_TESTS=1",
-    ),
-]
+pytestmark = pytest.mark.browser
 sync_api = pytest.importorskip("playwright.sync_api")
 
 VIEW = {"width": 1280, "height": 800}
