@@ -50,7 +50,8 @@ Interpretation decisions (the paper leaves them open; see docs/reservoir.md):
   below ``mse_threshold`` (0.2) or after ``max_epochs`` (1000).
 * μ = 0.2 (desired mean activity; the paper does not give it), initial gains a = 1, biases b = 0.
   :data:`FAST_START` (``ReservoirConfig.fast()``) is a documented option with other values for
-  these three (and η_BPDC) that reaches the criterion 10–60× sooner; it is not the default.
+  these three (and η_BPDC) that reaches the criterion in 10–110× fewer epochs on our data; it is not
+  the default (the browser tool's training worker uses it, see training_worker.TOOL_START).
 
 Determinism: all random weights come from ``numpy.random.default_rng(seed)``; the update order
 is fixed, so one seed gives bit-identical weights.
@@ -115,9 +116,10 @@ criterion. Three of the four values are ones the paper does not give:
   0, so that a·x + b starts in the range IP drives it to): sparser activity shrinks the
   common-mode component of the states y > 0, which dominates the normalised-LMS step of eq. 3;
   the readout's small-eigenvalue directions, where the non-affine part of the map lives, then
-  converge several times faster (normalised state correlation: ≈ 10 eigenvalues > 10⁻³ at μ = 0.2);
+  converge several times faster (eigenvalues > 10⁻³ of the normalised state correlation after one
+  epoch on the wiggle set: 1 with the paper's start, 8 with a = 80 alone, 14 with this start);
 * η_BPDC = 0.05 instead of Table I's 0.015 is the one deviation from a value the paper gives
-  (with 0.015 the same start needs ≈ 1.4× the epochs on the wiggle sets).
+  (with 0.015 the same start needs 1.3–2.4× the epochs on the wiggle sets).
 
 Measured in docs/reservoir.md and ``benchmarks/bench_training_speed.py``.
 """
