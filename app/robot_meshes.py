@@ -86,6 +86,7 @@ class RobotMeshes:
             frame = server.scene.add_frame(f"{root}/{link}", show_axes=False)
             self.frames[link] = frame
             self.meshes[link] = [server.scene.add_mesh_trimesh(f"{root}/{link}/g{k}", m) for k, m in enumerate(meshes)]
+        self._sent: dict[str, np.ndarray] = {}  # the last pose sent per link (base → link)
         self._on_grab = on_grab
         for link in movable:
             for node in self.meshes.get(link, []):
@@ -110,10 +111,15 @@ class RobotMeshes:
             )
 
     def update(self, q: np.ndarray) -> None:
-        """Move every link to posture ``q`` (rad)."""
+        """Move every link to posture ``q`` (rad). Only links whose pose changed are sent (each
+        pose is two messages to every tab; a wrist motion leaves the upper arm where it was)."""
         self.urdf.update_cfg(np.asarray(q, float))
         base = self.urdf.base_link
         for link, frame in self.frames.items():
             T = self.urdf.get_transform(link, base)
+            last = self._sent.get(link)
+            if last is not None and float(np.max(np.abs(T - last))) < 1e-6:
+                continue
+            self._sent[link] = T.copy()
             frame.wxyz = tuple(vtf.SO3.from_matrix(T[:3, :3]).wxyz)
             frame.position = tuple(T[:3, 3])
