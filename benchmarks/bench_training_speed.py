@@ -5,6 +5,7 @@ Kinds of data (every sample comes from forward kinematics or from the simulated 
 * ``synthetic``    — tests/synthetic.py ``two_area_dataset(180)``: two IK-followed helices, 360 samples;
 * ``wiggle s``     — ``two_posture_wiggles(160, seed=s)``, s = 0, 1, 2: two postures, helix-like ±0.18 rad
   wiggles on six joints, 320 samples (the kind that needed ≈ 600 epochs / 30 s);
+* ``wiggle1-1000`` — the same with 500 per posture (1000 samples, the issue's size bound); only on request;
 * ``tutor X``      — a session of setup X taught by the virtual tutor (``pipeline.teach(X)``);
 * ``hand-drag A``  — a browser-like session of setup A: the hand handle (the browser's capped spring)
   is dragged to each area with the elbow handle, let go, then wandered by hand-like smooth random
@@ -134,6 +135,7 @@ def data_sets(kinds: list[str], cache: Path) -> dict[str, tuple]:
         "wiggle0": lambda: two_posture_wiggles(160, seed=0),
         "wiggle1": lambda: two_posture_wiggles(160, seed=1),
         "wiggle2": lambda: two_posture_wiggles(160, seed=2),
+        "wiggle1-1000": lambda: two_posture_wiggles(500, seed=1),  # the 1000-sample bound; not in the defaults
         "hand-drag A": lambda: hand_drag_session("A"),
     }
     for s in SETUPS:
