@@ -51,7 +51,7 @@ from flexirob_core.execution.executor import Executor
 from flexirob_core.execution.trajectory import DrawingPlane
 from flexirob_core.execution.trajectory import Path as TaskPath
 from flexirob_core.learning.base import FitProgress, Learner
-from flexirob_core.learning.training_worker import TrainingWorker
+from flexirob_core.learning.training_worker import TOOL_START, TrainingWorker
 from flexirob_core.persistence.journal import EVENTS_KEPT, SessionJournal
 from flexirob_core.persistence.session import Session
 from flexirob_core.persistence.stream import StateStream
@@ -902,7 +902,8 @@ class TeachingApp:
     # ------------------------------------------------------------------------------------------
     # training
     def _learner_options(self) -> dict:
-        opts: dict[str, Any] = {"seed": self.seed}
+        # The worker's start (TOOL_START) is recorded too, so the session says how it was trained.
+        opts: dict[str, Any] = {**TOOL_START.get(self.learner_name, {}), "seed": self.seed}
         if self.max_epochs is not None:
             opts["max_epochs"] = int(self.max_epochs)
         return opts

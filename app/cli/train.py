@@ -14,6 +14,7 @@ from pathlib import Path
 from flexirob_core.learning.base import FitProgress, learner_class
 from flexirob_core.learning.dataset import load_dataset
 from flexirob_core.learning.model_file import save_model
+from flexirob_core.learning.training_worker import TOOL_START
 
 from ._common import ArgumentValueError, parse_float, parse_int, write_text_atomic
 
@@ -41,10 +42,18 @@ class ProgressBar:
 
 
 def learner_options(
-    name: str, seed: int | None, max_epochs: int | None, threshold: float | None, cycles: int | None
+    name: str,
+    seed: int | None,
+    max_epochs: int | None,
+    threshold: float | None,
+    cycles: int | None,
+    paper_start: bool = False,
 ) -> dict:
-    """Constructor options for the named learner (epoch options apply to the reservoir only)."""
-    opts: dict = {}
+    """Constructor options for the named learner (epoch options apply to the reservoir only).
+
+    The start is the browser tool's (``TOOL_START``: the reservoir's fast start, so a session
+    gives the same model here and in the tool) unless ``paper_start`` asks for Table I's."""
+    opts: dict = {} if paper_start else dict(TOOL_START.get(name, {}))
     if seed is not None:
         opts["seed"] = seed
     if name == "reservoir":
@@ -68,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     data = load_dataset(args.dataset)
     for note in data.notes:  # e.g. a legacy joint convention converted
         print(note, file=sys.stderr)
-    learner = cls(**learner_options(args.learner, seed, max_epochs, threshold, cycles))
+    learner = cls(**learner_options(args.learner, seed, max_epochs, threshold, cycles, args.paper_start))
     bar = ProgressBar()
     try:
         result = learner.fit(data.x, data.q, None if args.quiet else bar)
@@ -104,6 +113,11 @@ def register(subparsers) -> None:
     p.add_argument("--max-epochs", default=None, help="epoch cap (reservoir; default 1000)")
     p.add_argument("--mse-threshold", default=None, help="stop below this MSE (reservoir; default 0.2)")
     p.add_argument("--cycles", default=None, help="network iterations per sample (reservoir; default 10)")
+    p.add_argument(
+        "--paper-start",
+        action="store_true",
+        help="reservoir: start from Table I's gain, bias and learning rate (default: the browser tool's fast start)",
+    )
     p.add_argument("--out", default=None, help="MODEL file to write (.npz)")
     p.add_argument("--json", default=None, help="write a JSON report here")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
