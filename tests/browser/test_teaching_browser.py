@@ -211,13 +211,17 @@ def test_stroke_drawn_on_the_tablet_page_is_executed(browser, server):
         shot(page, "08_tablet_drawn")
         n_traj = len(server.status()["trajectories"])
         page.locator("#send").click()
-        page.locator("#msg.ok").wait_for(timeout=5000)
         s = server.wait_for(
             lambda s: len(s["trajectories"]) > n_traj and s["trajectories"][-1]["done"],
             60,
             "the tablet stroke to be executed",
         )
         assert s["trajectories"][-1]["error_mean_mm"] is not None
+        # The pad says how it went (it said "Executing …" meanwhile), in the stroke's words.
+        page.wait_for_function(
+            "() => /trajectory finished|stopped/.test(document.getElementById('msg').textContent)", timeout=15_000
+        )
+        assert page.locator("#msg").get_attribute("class") in ("ok", "warn"), page.locator("#msg").inner_text()
         shot(page, "09_tablet_sent")
     finally:
         page.close()
