@@ -233,6 +233,51 @@ def test_xcsf_input_range_comes_from_the_first_samples():
         XcsfLearner(x_min=0.0)
 
 
+def test_xcsf_batch_fit_takes_the_range_of_the_whole_dataset():
+    """A drift that leaves the first 100 samples' box stays inside a batch fit's range."""
+    x = np.c_[np.linspace(0.0, 2.0, 300), np.linspace(-1.0, -0.5, 300)]
+    y = np.array([target(xi) for xi in x])
+    m = XcsfLearner(pop_size=200, seed=2)
+    m.fit(x, y)
+    lo, hi = m.x_range
+    span = x.max(axis=0) - x.min(axis=0)
+    np.testing.assert_allclose(lo, x.min(axis=0) - 0.25 * span)
+    np.testing.assert_allclose(hi, x.max(axis=0) + 0.25 * span)
+    online = XcsfLearner(pop_size=200, seed=2)
+    for xi, yi in zip(x, y, strict=True):
+        online.update(xi, yi)
+    assert online.x_range[1][0] < 1.0 < hi[0]  # online: only the first 100 samples (x0 ≤ 0.66)
+
+
+def test_xcsf_uses_the_expected_input_box_and_keeps_a_configured_range():
+    m = XcsfLearner(pop_size=200, seed=2)
+    m.expect_inputs_in(np.array([-1.0, -2.0]), np.array([1.0, 2.0]))
+    m.update(np.array([0.1, 0.2]), np.array([0.0]))
+    np.testing.assert_array_equal(m.x_range[0], [-1.0, -2.0])
+    assert m.xcs is not None  # built at the first update: no 100-sample warm-up
+    m.expect_inputs_in(np.array([-5.0, -5.0]), np.array([5.0, 5.0]))  # too late: ignored
+    np.testing.assert_array_equal(m.x_range[1], [1.0, 2.0])
+    given = XcsfLearner(x_min=0.0, x_max=3.0, pop_size=200)
+    given.expect_inputs_in(np.array([-1.0]), np.array([1.0]))
+    assert float(given.x_range[1][0]) == 3.0
+    with pytest.raises(LearnerError, match="max > min"):
+        XcsfLearner().expect_inputs_in(np.array([1.0]), np.array([0.0]))
+    with pytest.raises(LearnerError, match="finite"):
+        XcsfLearner().expect_inputs_in(np.array([np.nan]), np.array([1.0]))
+
+
+def test_the_study_tells_xcsf_the_arms_joint_box():
+    from flexirob_core.study.arm import joint_box
+    from flexirob_core.study.experiments import make_learner_model
+    from flexirob_core.study.tool import Tool
+
+    box = joint_box(Tool().robot())
+    model = make_learner_model("xcsf", 0, None, box)
+    np.testing.assert_array_equal(model.learner.x_range[0], box[0])
+    np.testing.assert_array_equal(model.learner.x_range[1], box[1])
+    assert make_learner_model("lwpr", 0, None, box).learner.n_updates == 0  # others ignore it
+
+
 def test_issgpr_marginal_likelihood_finds_the_relevant_inputs():
     from flexirob_core.learning.issgpr import fit_hyperparameters
 

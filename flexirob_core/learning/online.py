@@ -55,6 +55,13 @@ class OnlineLearner(Learner):
     def n_updates(self) -> int:
         """How many samples the learner has seen (0 = empty model)."""
 
+    def expect_inputs_in(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        """Tell an empty learner the box its inputs will stay in (e.g. the joint limits the arm clips to).
+
+        Learners that scale their inputs onto a fixed range (XCSF) use it instead of guessing the
+        range from the first samples; the others do not need it and ignore it.
+        """
+
     @classmethod
     def _rebuild(cls, config: dict) -> tuple[OnlineLearner, int]:
         """A fresh learner from exported ``config`` and its update count (arrays not yet loaded)."""

@@ -26,14 +26,23 @@ on). converConditionRange/minConditionStretch have no xcsf counterpart; covering
 ``spread_min`` (default 0.1 of the scaled range). Linear predictions are RLS (``rls_linear``).
 
 **Input range.** xcsf's conditions live in [0, 1]^n_in, so the inputs are scaled from
-``x_min``..``x_max``. By default (both None) the range comes **from the data**: the first
-``range_samples`` (100) samples are kept, the range is their per-input [min, max] widened on each
-side by ``range_margin`` (0.25) × the span (a span below ``min_span`` = 0.1 input units counts as
-``min_span``), then XCSF is built and the kept samples replayed into it — nothing is lost. Until
-then the prediction is the mean of the outputs seen, with J = 0 (nothing learned yet). Inputs
-that later leave the range reach XCSF as values outside [0, 1], where it learns poorly; give
-x_min/x_max when the range is known (the earlier default was ±π rad for every joint, far wider
-than a workspace of ±0.5 rad: nMSE 0.08 instead of 0.009 after 20k samples).
+``x_min``..``x_max``. The range is, first found first used:
+
+1. ``x_min``/``x_max`` given in the config;
+2. the box told by :meth:`expect_inputs_in` before the first update — the iCub study tells the
+   joint limits its arm clips to (minus the arm's margin), so no input ever leaves the range;
+3. in a batch :meth:`fit` (the teaching tool, Table II), the **whole dataset's** per-input
+   [min, max], widened on each side by ``range_margin`` (0.25) × the span;
+4. online with nothing known: the first ``range_samples`` (100) samples' [min, max], widened
+   the same way, then XCSF is built and the kept samples replayed into it — nothing is lost.
+   Until then the prediction is the mean of the outputs seen, with J = 0.
+
+A span below ``min_span`` (0.1 input units) counts as ``min_span``. Inputs that later leave the
+range reach XCSF as values outside [0, 1], where it learns poorly — rule 4 is the last resort:
+an arm that babbles slowly out of its first 100 postures leaves that range (in the study the
+first asterisk took 33.8 s with rule 4 against 20.0 s with the joint limits, seed 0; the earlier
+default of ±π rad for every joint is far wider than a ±0.5 rad workspace: nMSE 0.08 instead
+of 0.009 after 20k samples).
 
 Export stores xcsf's own binary save file (``XCS.save``) as a uint8 array (no pickle), so an
 imported learner predicts exactly like the exported one.
@@ -51,7 +60,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from flexirob_core.errors import LearnerError
-from flexirob_core.learning.base import configure, register_learner
+from flexirob_core.learning.base import FitResult, ProgressCallback, configure, register_learner
 from flexirob_core.learning.online import OnlineLearner, as_vector
 
 if TYPE_CHECKING:
@@ -145,13 +154,37 @@ class XcsfLearner(OnlineLearner):
         if self.n_in is not None and self.n_out is not None and self.x_range is not None:
             self._build()
 
-    def _range_from_data(self) -> tuple[np.ndarray, np.ndarray]:
-        x = np.array(self._kept_x)
+    def _range_from_data(self, x: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Rules 3/4 of the module docstring: the samples' [min, max], widened by the margin."""
+        x = np.array(self._kept_x) if x is None else np.asarray(x, float)
         lo, hi = x.min(axis=0), x.max(axis=0)
         span = np.maximum(hi - lo, self.config.min_span)
         mid = 0.5 * (lo + hi)
         half = 0.5 * span * (1.0 + 2.0 * self.config.range_margin)
         return mid - half, mid + half
+
+    def expect_inputs_in(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        """Rule 2: use the box [lo, hi] as the input range (only before the first update)."""
+        if self._n or self.x_range is not None:
+            return  # a configured or already learned range stays
+        lo_a, hi_a = (np.atleast_1d(np.asarray(v, float)).reshape(-1) for v in (lo, hi))
+        if lo_a.shape != hi_a.shape or not (np.all(np.isfinite(lo_a)) and np.all(np.isfinite(hi_a))):
+            raise LearnerError("xcsf: the expected input box must be two finite vectors of one size")
+        if self.n_in is not None and lo_a.size != self.n_in:
+            raise LearnerError(f"xcsf: the expected input box has {lo_a.size} values, the inputs {self.n_in}")
+        if not np.all(hi_a > lo_a):
+            raise LearnerError("xcsf: the expected input box needs max > min on every input")
+        self.x_range = (lo_a, hi_a)
+        if self.n_in is not None and self.n_out is not None:
+            self._build()
+
+    def fit(self, x: np.ndarray, q: np.ndarray, progress: ProgressCallback | None = None) -> FitResult:
+        """Rule 3: an empty learner without a range takes it from the whole dataset, then streams it."""
+        if self._n == 0 and self.x_range is None:
+            xa = np.asarray(x, float)
+            if xa.ndim == 2 and len(xa) and np.all(np.isfinite(xa)):  # else super().fit names the fault
+                self.x_range = self._range_from_data(xa)
+        return super().fit(x, q, progress)
 
     def _dims(self) -> tuple[int, int]:
         """(n_in, n_out), known from the config or the first update."""

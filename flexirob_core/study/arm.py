@@ -23,6 +23,11 @@ from .joint_impedance import JointImpedanceVelocityController
 LIMIT_MARGIN_RAD = 0.05
 
 
+def joint_box(robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) rad: the box both arms clip the desired posture to (limits minus the margin)."""
+    return robot.q_min + LIMIT_MARGIN_RAD, robot.q_max - LIMIT_MARGIN_RAD
+
+
 class Arm(ABC):
     """A joint-velocity-commanded arm stepping at the control period ``period_s``."""
 
@@ -52,7 +57,7 @@ class KinematicArm(Arm):
         self.robot = robot
         self.period_s = period_s
         self.t = 0.0
-        self._lo, self._hi = robot.q_min + LIMIT_MARGIN_RAD, robot.q_max - LIMIT_MARGIN_RAD
+        self._lo, self._hi = joint_box(robot)
         self._q: np.ndarray = np.asarray(q0, float).copy()
 
     def q(self) -> np.ndarray:
@@ -99,7 +104,7 @@ class PhysicsArm(Arm):
         self.period_s = self.steps * dt
         self.dt = dt
         self.t = 0.0
-        self._lo, self._hi = robot.q_min + LIMIT_MARGIN_RAD, robot.q_max - LIMIT_MARGIN_RAD
+        self._lo, self._hi = joint_box(robot)
         self._q_des: np.ndarray = np.asarray(q0, float).copy()
         self.reset(q0)
 

@@ -33,7 +33,7 @@ import numpy as np
 from flexirob_core.errors import LearnerError
 from flexirob_core.robot.model import RobotModel
 
-from .arm import make_arm
+from .arm import joint_box, make_arm
 from .episode import EpisodeResult, run_episode
 from .models import KinematicTipModel, LearnedTipModel, TipModel
 from .reaching import ReachingParams
@@ -111,7 +111,10 @@ def _not_online(name: str) -> LearnerError:
     )
 
 
-def make_learner_model(name: str, seed: int, overrides: dict | None = None) -> LearnedTipModel:
+def make_learner_model(
+    name: str, seed: int, overrides: dict | None = None, q_range: tuple[np.ndarray, np.ndarray] | None = None
+) -> LearnedTipModel:
+    """The learner ``name`` as a tool-tip model; ``q_range`` is the joint box the arm keeps q in."""
     from flexirob_core.learning.base import learner_class
     from flexirob_core.learning.online import OnlineLearner
 
@@ -119,6 +122,8 @@ def make_learner_model(name: str, seed: int, overrides: dict | None = None) -> L
     learner = learner_class(name)(seed=seed, **opts)
     if not isinstance(learner, OnlineLearner):  # the tip model needs values and Jacobians
         raise _not_online(name)
+    if q_range is not None:  # the joints stay in the limits the arm clips to (XCSF scales onto them)
+        learner.expect_inputs_in(*q_range)
     return LearnedTipModel(learner, name=name)
 
 
@@ -186,7 +191,8 @@ def run_fixed(kind: str, seed: int, cfg: StudyConfig) -> dict:
 def run_learner(name: str, seed: int, cfg: StudyConfig) -> dict:
     """Experiments 1–4 of the module docstring for one learner and seed."""
     out: dict = {"learner": name, "seed": seed, "summary": {}, "traces": {}}
-    model = make_learner_model(name, seed, cfg.overrides)
+    q_range = joint_box(Tool(cfg.tool_offset).robot())
+    model = make_learner_model(name, seed, cfg.overrides, q_range)
     cam = _camera(cfg, seed, 0)
     r = _episode(model, AsteriskTask(CONTEXT_A, seed=seed), cfg.minutes, cfg, seed, cam)
     out["summary"]["A"], out["traces"]["A"] = _summary(r), _traces(r)
@@ -202,7 +208,7 @@ def run_learner(name: str, seed: int, cfg: StudyConfig) -> dict:
         r = _episode(model, RandomWalkTarget(CONTEXT_A, seed=seed), cfg.track_min, cfg, seed, cam)
         out["summary"]["C"], out["traces"]["C"] = _summary(r), _traces(r)
     if cfg.robustness:
-        fresh = make_learner_model(name, seed + 7919, cfg.overrides)
+        fresh = make_learner_model(name, seed + 7919, cfg.overrides, q_range)
         cam = _camera(cfg, seed, 3)
         r = _episode(fresh, AsteriskTask(CONTEXT_B, seed=seed), cfg.minutes, cfg, seed, cam)
         out["summary"]["B_learning"], out["traces"]["B_learning"] = _summary(r), _traces(r)
