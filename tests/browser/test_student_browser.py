@@ -10,7 +10,6 @@ back. Figures (drags, simulated seconds, sample quality per area) are printed fo
 from __future__ import annotations
 
 import math
-import os
 import shutil
 import sys
 import time
@@ -23,17 +22,7 @@ from flexirob_core.cell.scene import load_scene, scene_path
 from .helpers import ARTIFACTS, ROOT, ServerProcess, open_viewer
 from .student import Student
 
-# Each of these passes alone, and all five passed together in separate runs this round, but in a
-# full browser run after the other browser modules 2 of 5 still fail now and then on this 2-core
-# machine; until that is understood CI leaves them out and they run on request:
-# FLEXIROB_STUDENT_TESTS=1 python3 -m pytest -m browser tests/browser/test_student_browser.py
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(
-        os.environ.get("FLEXIROB_STUDENT_TESTS") != "1",
-        reason="scripted-student browser tests are flaky after the other browser modules; set FLEXIROB_STUDENT_TESTS=1",
-    ),
-]
+pytestmark = pytest.mark.browser
 sync_api = pytest.importorskip("playwright.sync_api")
 
 VIEW = {"width": 1280, "height": 800}
@@ -133,16 +122,29 @@ def test_holding_a_handle_still_for_3_s_records_nothing(viewer, server):
     box = load_scene(scene_path("A")).training_areas["right"]
     hand = np.asarray(server.status()["hand"], float)
     student.hand_in_plane(np.array([hand[0], hand[1], box.center[2]]))
-    (gx, gy), grip = handle_grip(server, page, client, "floor")
-    s = server.status()
-    d = box.center - np.asarray(s["hand"], float)
-    d[2] = 0.0
     w, h = canvas_size(page)
-    page.mouse.move(gx, gy)
-    page.mouse.down()
-    try:
+    for attempt in range(3):  # like a person: if the press did not take the square, press again
+        (gx, gy), grip = handle_grip(server, page, client, "floor")
+        s = server.status()
+        d = box.center - np.asarray(s["hand"], float)
+        d[2] = 0.0
+        page.mouse.move(gx, gy)
+        page.mouse.down()
         for k in range(1, 5):
             page.mouse.move(*project(s, client, grip + k / 4 * d, w, h))
+        try:
+            server.wait_for(lambda s: s["forces"].get("hand", 0.0) > 0.0, 5, "the press to take the floor square")
+            break
+        except AssertionError:
+            page.mouse.up()
+            print(f"student: attempt {attempt}: the press did not take the floor square", file=sys.stderr)
+            server.wait_for(lambda s: s["mode"] in ("holding", "impedance"), 20, "the arm to settle")
+            if server.status()["mode"] == "impedance":
+                page.get_by_role("button", name="Discard last area").click()
+                server.wait_for(lambda s: s["mode"] == "holding", 10, "the open area dropped")
+    else:
+        raise AssertionError("three presses on the floor square did not take it")
+    try:
         server.wait_for(lambda s: s["teaching"]["inside"], 20, "the hand in the right box")
         t0 = server.status()["t"]
         server.wait_for(lambda s: s["t"] >= t0 + 3.0, 60, "3 simulated seconds with the button held")
