@@ -157,10 +157,19 @@ def test_cli_refuses_a_bad_spec_before_any_task_starts(tmp_path, capsys):
 
 
 def test_shipped_specs_are_valid_and_sized_as_documented():
-    sizes = {
-        name: load_spec(ROOT / "examples" / "sweeps" / f"{name}.toml").n_tasks for name in ("smoke", "table2", "study")
+    specs = {
+        name: load_spec(ROOT / "examples" / "sweeps" / f"{name}.toml")
+        for name in ("smoke", "table2", "table2-reservoir", "study")
     }
-    assert sizes == {"smoke": 4, "table2": 250, "study": 20}
+    assert {name: spec.n_tasks for name, spec in specs.items()} == {
+        "smoke": 4,
+        "table2": 250,
+        "table2-reservoir": 50,
+        "study": 20,
+    }
+    # the reservoir-only spec's tasks are table2's (same keys), so one folder serves both
+    full = {t.key for t in expand(specs["table2"])}
+    assert {t.key for t in expand(specs["table2-reservoir"])} <= full
 
 
 def test_t_interval_matches_the_formula():

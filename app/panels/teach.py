@@ -67,7 +67,7 @@ def next_step(status: StatusJSON) -> str:
         )
     if not status["trained"]:
         return "Every area is taught: press **Train network** (Train panel)."
-    return "Trained: draw a path on the drawing pad (Execute panel) and press *Send*."
+    return "Trained: draw a path on the drawing pad (Execute panel) and press *Execute* under it."
 
 
 class TeachPanel:
