@@ -215,6 +215,8 @@ def test_a_blocked_recording_leaves_the_arm_movable_and_says_why(drv):
     drv.run(0.06, force=12.0)
     assert drv.ic.mode is Mode.GRAVITY_COMPENSATION
     assert drv.ic.not_recording_reason == "another tab is moving the robot"
+    drv.run(0.06, force=12.0, held=True)  # held: letting go would not record either, and it says why
+    assert drv.ic.not_recording_reason == "you are holding the arm, and another tab is moving the robot"
     drv.run(2.0)
     assert drv.ic.mode is Mode.HOLDING and drv.starts == []
     drv.ic.execute()  # holding: execution is possible, no area blocks it

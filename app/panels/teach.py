@@ -35,7 +35,7 @@ if TYPE_CHECKING:
 #: What the arm does now, in the user's words (keyed by the interaction mode).
 STATE_TEXT = {
     "holding": "The arm is held still. Drag the orange square (hand) or the blue one (elbow), or press on the arm itself and drag, to move it.",
-    "gravity_compensation": "The arm follows you. Let go and keep it still for a second to start recording here.",
+    "gravity_compensation": "The arm follows you. In an area's box, let go and keep it still for a second to start recording.",
     "impedance": "Recording: wiggle the hand around inside the area's box (small moves); then *Finish area*.",
     "training": "The network is training. You can move the arm; nothing is recorded until training ends.",
     "executing": "The robot is executing a trajectory.",

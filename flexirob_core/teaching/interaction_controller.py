@@ -257,9 +257,11 @@ class InteractionController:
             return None
         if self.mode is Mode.EXECUTING:
             return "the robot is executing a trajectory"
-        if self.mode is Mode.GRAVITY_COMPENSATION and self._held:  # the first thing to do, whatever else
-            return "you are holding the arm — let go to start recording here"
         blocked = self.recording_blocked_reason
+        if self.mode is Mode.GRAVITY_COMPENSATION and self._held:  # the first thing to do, whatever else
+            if blocked is not None:  # letting go here would not record either: say why
+                return f"you are holding the arm, and {blocked}"
+            return "you are holding the arm — let go to start recording here"
         if blocked is not None:
             return blocked
         if self.mode is Mode.GRAVITY_COMPENSATION:

@@ -270,17 +270,33 @@ def restart_on_same_port(server: ServerProcess, sessions: Path, extra: tuple[str
     return ServerProcess(sessions, extra=extra, port=server.port)
 
 
+class Finger:
+    """One finger on a touch screen (CDP touch events: the page sees pointer events of
+    pointerType "touch", as on a tablet), down at page pixel (x, y) until :meth:`lift`.
+    The context needs has_touch=True."""
+
+    def __init__(self, page, x: float, y: float) -> None:
+        self.cdp = page.context.new_cdp_session(page)
+        self._send("touchStart", [{"x": x, "y": y}])
+
+    def _send(self, kind: str, points: list[dict]) -> None:
+        self.cdp.send("Input.dispatchTouchEvent", {"type": kind, "touchPoints": points})
+
+    def move(self, x: float, y: float) -> None:
+        self._send("touchMove", [{"x": x, "y": y}])
+
+    def lift(self) -> None:
+        self._send("touchEnd", [])
+        self.cdp.detach()
+
+
 def touch_stroke(page, points_px, step_s: float = 0.01) -> None:
-    """Draw with one finger through page pixels (CDP touch events: the page sees pointer
-    events of pointerType "touch", as on a tablet). The context needs has_touch=True."""
-    cdp = page.context.new_cdp_session(page)
-    (x0, y0), rest = points_px[0], points_px[1:]
-    cdp.send("Input.dispatchTouchEvent", {"type": "touchStart", "touchPoints": [{"x": x0, "y": y0}]})
-    for x, y in rest:
-        cdp.send("Input.dispatchTouchEvent", {"type": "touchMove", "touchPoints": [{"x": x, "y": y}]})
+    """Draw with one finger through page pixels (see :class:`Finger`)."""
+    finger = Finger(page, *points_px[0])
+    for x, y in points_px[1:]:
+        finger.move(x, y)
         time.sleep(step_s)
-    cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
-    cdp.detach()
+    finger.lift()
 
 
 def pad_points_px(page, pts_ab, frame=None):
