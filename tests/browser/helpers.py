@@ -5,6 +5,7 @@ server set, and drag transform-control handles with the mouse."""
 from __future__ import annotations
 
 import json
+import os
 import signal
 import socket
 import subprocess
@@ -17,6 +18,15 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "test-artifacts"
+
+
+def refresh_doc_picture(screenshot: Path, name: str) -> None:
+    """Copy a test's screenshot over ``docs/<name>`` — only when FLEXIROB_REFRESH_DOCS=1, so a
+    test run leaves the working tree as it found it (the screenshot stays in test-artifacts/)."""
+    if os.environ.get("FLEXIROB_REFRESH_DOCS") == "1":
+        (ROOT / "docs" / name).write_bytes(Path(screenshot).read_bytes())
+
+
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_FLAGS = [
     "--no-sandbox",

@@ -5,7 +5,7 @@ in file order: the work cell drawn at 1024×768 (canvas pixels of obstacles, are
 where the scene's geometry says), then at 768×1024 a stroke through a crate previewed as
 colliding and one round the crates executed without collision, then a restart on the same
 port that the open pad recovers from without a reload. Screenshots go to ``test-artifacts/``
-and refresh ``docs/pad-landscape.png`` and ``docs/pad-portrait.png``.
+and, with FLEXIROB_REFRESH_DOCS=1, refresh ``docs/pad-landscape.png`` and ``docs/pad-portrait.png``.
 """
 
 from __future__ import annotations
@@ -19,11 +19,11 @@ import pytest
 
 from .helpers import (
     ARTIFACTS,
-    ROOT,
     TRAINED_A,
     ServerProcess,
     not_blank,
     open_viewer,
+    refresh_doc_picture,
     restart_on_same_port,
     touch_stroke,
 )
@@ -145,7 +145,7 @@ def test_landscape_pad_shows_the_work_cell(browser, server):
         # Left and right as the user sees them: the left area (+y) is drawn on the left.
         assert pad_px(page, *centroid(left["section"]))[0] < box["x"] + box["width"] / 2
         path = shot(page, "pad_landscape")
-        shutil.copy(path, ROOT / "docs" / "pad-landscape.png")
+        refresh_doc_picture(path, "pad-landscape.png")
     finally:
         page.context.close()
 
@@ -211,7 +211,7 @@ def test_portrait_preview_and_execution(browser, server):
         assert not any(pv["colliding"]) and pv["executable"], pv["collision_pairs"]
         page.locator("#send:not([disabled])").wait_for(timeout=5000)
         path = shot(page, "pad_portrait_preview")
-        shutil.copy(path, ROOT / "docs" / "pad-portrait.png")
+        refresh_doc_picture(path, "pad-portrait.png")
         n = len(srv.status()["trajectories"])
         page.locator("#send").tap()
         s = srv.wait_for(lambda s: len(s["trajectories"]) > n and s["trajectories"][-1]["done"], 60, "the stroke")

@@ -7,7 +7,7 @@ starts on that folder (recovering it), the page starts the replay, types a time 
 the test checks (1) the pose the replay panel shows equals ``stream.at(t)`` of the saved file and
 (2) translucent-magenta replay-arm pixels lie at the projection of the stream's elbow position
 at that time — and not there at a time when the arm was elsewhere. The screenshot of the replay
-becomes docs/replay.png.
+becomes docs/replay.png with FLEXIROB_REFRESH_DOCS=1.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import time
 import numpy as np
 import pytest
 
-from .helpers import ARTIFACTS, ROOT, ServerProcess, canvas_size, launch, open_viewer, project
+from .helpers import ARTIFACTS, ServerProcess, canvas_size, launch, open_viewer, project, refresh_doc_picture
 
 pytestmark = pytest.mark.browser
 sync_api = pytest.importorskip("playwright.sync_api")
@@ -109,5 +109,4 @@ def test_scrubbing_shows_the_replay_arm_where_the_stream_says(tmp_path):
             browser.close()
     finally:
         server.stop()
-    (ROOT / "docs").mkdir(exist_ok=True)
-    (ROOT / "docs" / "replay.png").write_bytes((ARTIFACTS / "replay.png").read_bytes())
+    refresh_doc_picture(ARTIFACTS / "replay.png", "replay.png")

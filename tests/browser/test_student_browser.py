@@ -10,7 +10,6 @@ back. Figures (drags, simulated seconds, sample quality per area) are printed fo
 from __future__ import annotations
 
 import math
-import shutil
 import sys
 import time
 
@@ -19,7 +18,7 @@ import pytest
 
 from flexirob_core.cell.scene import load_scene, scene_path
 
-from .helpers import ARTIFACTS, ROOT, ServerProcess, open_viewer
+from .helpers import ARTIFACTS, ServerProcess, open_viewer, refresh_doc_picture
 from .student import Student
 
 pytestmark = pytest.mark.browser
@@ -110,7 +109,7 @@ def test_student_teaches_both_areas_of_A_trains_and_executes(viewer, server):
     )
     page.get_by_text("Teach", exact=True).first.click()  # unfold it again for the next tests
     time.sleep(0.5)
-    shutil.copy(shot(page, "s03_executed"), ROOT / "docs" / "screenshot.png")
+    refresh_doc_picture(shot(page, "s03_executed"), "screenshot.png")
 
 
 def test_holding_a_handle_still_for_3_s_records_nothing(viewer, server):

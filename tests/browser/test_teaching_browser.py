@@ -3,7 +3,7 @@
 One ``flexirob serve`` for the module, driven through the page like a person would: the tests
 run in file order and build on each other (load → drag → refuse a second tab → teach → train →
 draw → execute → tablet page → export/import → bad upload → grab the arm where pressed). Screenshots of the key states go
-to ``test-artifacts/``; the student test (test_student_browser.py) refreshes ``docs/screenshot.png``.
+to ``test-artifacts/``; the student test (test_student_browser.py) refreshes ``docs/screenshot.png`` (with FLEXIROB_REFRESH_DOCS=1).
 """
 
 from __future__ import annotations
