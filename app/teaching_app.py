@@ -85,7 +85,6 @@ __all__ = [
     "Snapshot",
     "TeachingApp",
     "TrajectoryRecord",
-    "drawing_planes",
 ]
 
 SIM_CHUNK_MS = CHUNK_MS
@@ -100,25 +99,6 @@ PULL_HANDLES = ("hand", "elbow", "wrist")  # the points a slider's pull acts on
 GRAB_LINKS = tuple(f"lwr_link_{k}" for k in range(1, 8))
 NOT_OWNER = "not-owner"  # the recording block of a tab that is not the one teaching
 OUTSIDE_BOXES = "outside-boxes"  # the recording block while the hand is in no training box
-
-
-def drawing_planes(scene: Scene) -> dict[str, DrawingPlane]:
-    """The drawing planes offered for a scene: a vertical one facing the robot across the
-    training and interpolation areas, and a horizontal one at their mid height."""
-    boxes = [*scene.training_areas.values(), scene.interpolation]
-    lo = np.min([b.min for b in boxes], axis=0)
-    hi = np.max([b.max for b in boxes], axis=0)
-    c = (lo + hi) / 2.0
-    width = float(hi[1] - lo[1])
-    return {
-        # Seen from behind the robot (looking along +x): tablet right = −y (the user's right).
-        "vertical": DrawingPlane(
-            tuple(c), (0.0, -1.0, 0.0), (0.0, 0.0, 1.0), width, float(hi[2] - lo[2]), name="vertical"
-        ),
-        "horizontal": DrawingPlane(
-            tuple(c), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0), width, float(hi[0] - lo[0]), name="horizontal"
-        ),
-    }
 
 
 def _check_speed(speed: float) -> float:
