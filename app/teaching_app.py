@@ -37,11 +37,11 @@ from typing import Any
 import numpy as np
 
 from flexirob_core.cell.posture import (
+    collision_free_start,
     constraint_satisfied,
     constraint_words,
     elbow_swivel,
     posture_check,
-    start_posture,
     swivel_target,
 )
 from flexirob_core.cell.scene import Scene
@@ -376,10 +376,13 @@ class TeachingApp:
 
         robot = RobotModel.lwr()
         try:
-            return start_posture(robot, scene)
+            q, note = collision_free_start(robot, scene)
         except SceneError as exc:
             self.say(f"{exc} — starting at the home posture")
             return robot.home.copy()
+        if note is not None:
+            self.say(note)
+        return q
 
     def _freeze(self, what: str) -> None:
         """Before a scene operation: stop what moves the arm and what records, cancel training.

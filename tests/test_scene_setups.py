@@ -164,3 +164,32 @@ def test_a_scene_whose_home_collides_needs_a_start_q(tmp_path):
     bad.write_text(text.replace(start, "start_q = [0.0, 0.5]"))
     with pytest.raises(SceneError, match="start_q: must be a list of 7 joint angles"):
         load_scene(bad)
+
+
+def test_a_colliding_start_falls_back_to_a_collision_free_posture_and_says_so(tmp_path):
+    """A user's scene whose start is inside an obstacle: the robot starts collision-free instead
+    (home, else the hand in a training area), and the note names the colliding links."""
+    from flexirob_core.cell.posture import collision_free_start
+
+    robot = _robot()
+    text = scene_path("B").read_text()
+    start = next(line for line in text.splitlines() if line.startswith("start_q"))
+    bad = tmp_path / "B_home.toml"
+    bad.write_text(text.replace(start, ""))  # no start_q: home is inside B's ceiling
+    scene = load_scene(bad)
+    q, note = collision_free_start(robot, scene)
+    assert not scene_monitor(robot, scene).check(q).in_collision
+    assert note is not None and "ceiling" in note and "area instead" in note
+    # a start_q into the table in a scene whose home is clear (A): the home posture
+    down = "start_q = [-1.5, -1.5, 0.0, 1.5, 0.0, 0.0, 0.0]"  # links 5, 6 in the table
+    text_a = scene_path("A").read_text()
+    (tmp_path / "A_bad.toml").write_text(down + "\n" + text_a)  # top-level key: before any table
+    scene_a = load_scene(tmp_path / "A_bad.toml")
+    assert scene_monitor(robot, scene_a).check(np.array(scene_a.start_q)).in_collision  # the premise
+    q, note = collision_free_start(robot, scene_a)
+    np.testing.assert_array_equal(q, robot.home)
+    assert note is not None and "home posture instead" in note
+    # a shipped scene: its own start, no note
+    q, note = collision_free_start(robot, _scene("B"))
+    np.testing.assert_array_equal(q, _scene("B").start_q)
+    assert note is None

@@ -168,6 +168,30 @@ def start_posture(robot: RobotModel, scene: Scene, monitor: CollisionMonitor | N
     return q
 
 
+def collision_free_start(robot: RobotModel, scene: Scene) -> tuple[np.ndarray, str | None]:
+    """A start posture (rad) that does not collide, and a note for the user if it is not the scene's own.
+
+    In order: :func:`start_posture` (the scene's ``start_q`` or the home posture); the home
+    posture if ``start_q`` collides; the clearest posture with the hand at a training area's
+    centre (:func:`reference_posture`). Raises :class:`SceneError` if every one collides."""
+    monitor = scene_monitor(robot, scene)
+    try:
+        return start_posture(robot, scene, monitor), None
+    except SceneError as exc:
+        first = str(exc)
+    if scene.start_q is not None and not monitor.check(robot.home, with_distance=False).in_collision:
+        return robot.home.copy(), f"{first} — starting at the home posture instead"
+    for name, area in scene.training_areas.items():
+        if area.constraint is None:
+            continue
+        try:
+            q = reference_posture(robot, scene, name, monitor)
+        except SceneError:
+            continue
+        return q, f"{first} — starting with the hand in the {name!r} area instead (a collision-free posture)"
+    raise SceneError(f"{first}; no collision-free posture to start from (home and every training area collide)")
+
+
 def _swivel_frame(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(foot point of the elbow on the shoulder–wrist line, u, v, offset o) for posture q.
 
