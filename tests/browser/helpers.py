@@ -20,6 +20,14 @@ ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "test-artifacts"
 
 
+def shot(page, name: str) -> Path:
+    """Screenshot the page into ``test-artifacts/<name>.png``; returns its path."""
+    ARTIFACTS.mkdir(exist_ok=True)
+    path = ARTIFACTS / f"{name}.png"
+    page.screenshot(path=str(path))
+    return path
+
+
 def refresh_doc_picture(screenshot: Path, name: str) -> None:
     """Copy a test's screenshot over ``docs/<name>`` — only when FLEXIROB_REFRESH_DOCS=1, so a
     test run leaves the working tree as it found it (the screenshot stays in test-artifacts/)."""
@@ -233,10 +241,14 @@ def launch(playwright):
     return playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
 
 
-def open_viewer(browser, server: ServerProcess, previous: set[str] | None = None, query: str = VIEW_QUERY):
-    """A page on the 3D view, once the server sees its client; returns (page, client id)."""
+def open_viewer(browser, server: ServerProcess, previous: set[str] | None = None, query: str = VIEW_QUERY, **context):
+    """A page on the 3D view, once the server sees its client; returns (page, client id).
+
+    ``context``: Playwright context options (default a 1280×860 desktop window; e.g.
+    ``viewport=…, has_touch=True`` for a tablet)."""
     # A context of its own per tab: like a separate browser window (no background-tab throttling).
-    page = browser.new_context(viewport={"width": 1280, "height": 860}, accept_downloads=True).new_page()
+    options = {"viewport": {"width": 1280, "height": 860}, "accept_downloads": True, **context}
+    page = browser.new_context(**options).new_page()
     before = set(server.status()["cameras"]) if previous is None else previous
     page.goto(server.url + query)
     s = server.wait_for(lambda s: set(s["cameras"]) - before, 30, "the page's viser client to connect")
@@ -286,6 +298,7 @@ class Finger:
     The context needs has_touch=True."""
 
     def __init__(self, page, x: float, y: float) -> None:
+        self.page = page
         self.cdp = page.context.new_cdp_session(page)
         self._send("touchStart", [{"x": x, "y": y}])
 

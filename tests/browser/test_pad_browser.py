@@ -18,13 +18,13 @@ import numpy as np
 import pytest
 
 from .helpers import (
-    ARTIFACTS,
     TRAINED_A,
     ServerProcess,
     not_blank,
     open_viewer,
     refresh_doc_picture,
     restart_on_same_port,
+    shot,
     touch_stroke,
 )
 
@@ -92,13 +92,6 @@ def pad_px(page, a: float, b: float) -> tuple[float, float]:
 
 def stroke_px(page, pts_ab):
     return [pad_px(page, a, b) for a, b in pts_ab]
-
-
-def shot(page, name: str):
-    ARTIFACTS.mkdir(exist_ok=True)
-    path = ARTIFACTS / f"{name}.png"
-    page.screenshot(path=str(path))
-    return path
 
 
 def set_setting(page, button: str, done) -> None:

@@ -18,7 +18,7 @@ import pytest
 
 from flexirob_core.cell.scene import load_scene, scene_path
 
-from .helpers import ARTIFACTS, ServerProcess, open_viewer, refresh_doc_picture
+from .helpers import ServerProcess, open_viewer, refresh_doc_picture, shot
 from .student import Student
 
 pytestmark = pytest.mark.browser
@@ -41,13 +41,6 @@ def viewer(browser, server):
     time.sleep(1.0)
     yield page, client
     page.context.close()
-
-
-def shot(page, name: str):
-    ARTIFACTS.mkdir(exist_ok=True)
-    path = ARTIFACTS / f"{name}.png"
-    page.screenshot(path=str(path))
-    return path
 
 
 def test_student_teaches_both_areas_of_A_trains_and_executes(viewer, server):

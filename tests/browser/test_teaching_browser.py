@@ -25,6 +25,7 @@ from .helpers import (
     pad_frame,
     pad_points_px,
     project,
+    shot,
 )
 
 pytestmark = pytest.mark.browser
@@ -44,13 +45,6 @@ def viewer(browser, server):
     page, client = open_viewer(browser, server)
     yield page, client
     page.context.close()
-
-
-def shot(page, name: str):
-    ARTIFACTS.mkdir(exist_ok=True)
-    path = ARTIFACTS / f"{name}.png"
-    page.screenshot(path=str(path))
-    return path
 
 
 def test_page_loads_and_3d_view_is_not_blank(viewer, server):

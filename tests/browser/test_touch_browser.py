@@ -13,14 +13,15 @@ import numpy as np
 import pytest
 
 from .helpers import (
-    ARTIFACTS,
     Finger,
     ServerProcess,
     camera_axes,
     canvas_size,
     handle_grip,
     newest_client,
+    open_viewer,
     project,
+    shot,
 )
 
 pytestmark = pytest.mark.browser
@@ -38,21 +39,17 @@ def server(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def tablet(browser, server):
-    ctx = browser.new_context(viewport=TABLET, has_touch=True, is_mobile=False, device_scale_factor=1)
-    page = ctx.new_page()
-    before = set(server.status()["cameras"])
-    page.goto(server.url)
-    s = server.wait_for(lambda s: set(s["cameras"]) - before, 30, "the tablet's viser client to connect")
-    client = max(set(s["cameras"]) - before, key=int)
-    page.wait_for_selector("canvas", timeout=30_000)
-    time.sleep(2.5)
+    page, client = open_viewer(browser, server, viewport=TABLET, has_touch=True, device_scale_factor=1)
     yield page, client
-    ctx.close()
+    page.context.close()
 
 
-def shot(page, name: str) -> None:
-    ARTIFACTS.mkdir(exist_ok=True)
-    page.screenshot(path=str(ARTIFACTS / f"{name}.png"))
+def slide(finger: Finger, status: dict, client: str, start, delta, steps: int = 10) -> None:
+    """Move the finger from world point ``start`` by ``delta`` (m) in ``steps`` steps, as projected on screen."""
+    w, h = canvas_size(finger.page)
+    for k in range(1, steps + 1):
+        finger.move(*project(status, client, np.asarray(start) + k / steps * np.asarray(delta), w, h))
+        time.sleep(0.05)
 
 
 def test_a_finger_on_the_hand_square_drags_the_hand(tablet, server):
@@ -63,13 +60,10 @@ def test_a_finger_on_the_hand_square_drags_the_hand(tablet, server):
     hand0 = np.asarray(s["hand"], float)
     _, r, u = camera_axes(s, client)
     (gx, gy), grip = handle_grip(server, page, client, "hand")
-    w, h = canvas_size(page)
     t0 = s["t"]
     finger = Finger(page, gx, gy)
     try:
-        for k in range(1, 11):  # 8 cm to the camera's left and 4 cm up, in the plane facing it
-            finger.move(*project(s, client, grip + k / 10 * (-0.08 * r + 0.04 * u), w, h))
-            time.sleep(0.05)
+        slide(finger, s, client, grip, -0.08 * r + 0.04 * u)  # 8 cm left, 4 cm up, in the plane facing the camera
         s = server.wait_for(lambda s: s["forces"].get("hand", 0.0) > 0.5, 10, "the finger to pull the hand")
         assert s["drag_owner"] == int(client)
         server.wait_for(
@@ -95,9 +89,7 @@ def test_a_finger_pressed_on_the_upper_arm_grabs_it_there(tablet, server):
     w, h = canvas_size(page)
     finger = Finger(page, *project(s, client, on_arm, w, h))
     try:
-        for k in range(1, 11):
-            finger.move(*project(s, client, on_arm + k * 0.012 * r, w, h))
-            time.sleep(0.05)
+        slide(finger, s, client, on_arm, 0.12 * r)
         s = server.wait_for(lambda s: s["forces"].get("grab", 0.0) > 1.0, 10, "the finger's grab to pull")
         assert s["drag_owner"] == int(client)
         server.wait_for(
