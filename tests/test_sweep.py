@@ -244,6 +244,7 @@ def test_table2_sweep_on_two_workers_then_report(tmp_path, capsys):
     assert "setup A · reservoir · n = 2 (seeds 0, 1)" in text and "paper 2.0 ± 0.6" in text
     assert (out / "figures" / "table2_collisions.png").stat().st_size > 1000
     assert (out / "report.txt").read_text().startswith("Table II sweep")
+    assert any(line.startswith("| reservoir | ") for line in (out / "report.md").read_text().splitlines())
 
 
 @pytest.mark.slow

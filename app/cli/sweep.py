@@ -23,6 +23,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     r = subparsers.add_parser("sweep-report", help="mean ± std and 95 %% intervals of a sweep, with figures")
     r.add_argument("dir", help="a sweep's result folder")
     r.add_argument("--figures", default=None, metavar="DIR", help="figure folder (default: DIR/figures)")
+    r.add_argument(
+        "--markdown", action="store_true", help="print the Markdown tables (always written to DIR/report.md)"
+    )
     r.set_defaults(func=_report)
 
 
@@ -71,18 +74,20 @@ def _sweep(args: argparse.Namespace) -> int:
 
 def _report(args: argparse.Namespace) -> int:
     from flexirob_core.evaluation.sweep_report import load_table, report_text, sweep_progress, write_figures
+    from flexirob_core.evaluation.sweep_tables import markdown_tables
 
     directory = Path(args.dir)
     rows = load_table(directory)
     progress = sweep_progress(directory, rows)  # a partial sweep says "n of N tasks"
-    text = report_text(rows, progress)
-    print(text)
+    text, tables = report_text(rows, progress), markdown_tables(rows, progress)
+    print(tables.rstrip() if args.markdown else text)
     from flexirob_core.evaluation.sweep import write_text
 
     write_text(directory / "report.txt", text + "\n")
+    write_text(directory / "report.md", tables)  # tables to paste into a README
     fig_dir = Path(args.figures) if args.figures else directory / "figures"
     if fig_dir.exists() and not fig_dir.is_dir():
         raise ArgumentValueError(f"--figures {fig_dir} is a file, not a folder")
     for path in write_figures(rows, fig_dir, progress):
-        print(f"figure {path}")
+        print(f"figure {path}", file=sys.stderr if args.markdown else sys.stdout)  # stdout: the tables alone
     return 0

@@ -38,13 +38,14 @@ class Stat:
     std: float | None
     ci: float | None  # half-width of the 95 % t-interval
 
-    def text(self, fmt: str = "{:.2f}") -> str:
+    def text(self, fmt: str = "{:.2f}", interval: bool = True) -> str:
+        """ "x̄ ± s [lo, hi]"; ``interval=False`` leaves out the t-interval."""
         if self.mean is None:
             return "—"
         s = fmt.format(self.mean)
         if self.n > 1 and self.std is not None:
             s += f" ± {fmt.format(self.std)}"
-        if self.ci is not None:
+        if interval and self.ci is not None:
             s += f" [{fmt.format(self.mean - self.ci)}, {fmt.format(self.mean + self.ci)}]"
         return s
 
@@ -134,7 +135,7 @@ def load_table(directory: str | Path) -> list[dict[str, Any]]:
     return rows
 
 
-def _derive(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def derive_ratios(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Add the study's per-seed final_vs_cad_ratio (module docstring)."""
 
     def context(r: dict) -> tuple:
@@ -160,7 +161,7 @@ def cells(rows: list[dict[str, Any]]) -> dict[tuple, list[dict[str, Any]]]:
     return groups
 
 
-def _varying(groups: dict[tuple, list]) -> list[str]:
+def varying_parameters(groups: dict[tuple, list]) -> list[str]:
     """Parameter columns whose value differs between cells (the others label nothing)."""
     seen: dict[str, set[str]] = {}
     for ident in groups:
@@ -169,19 +170,19 @@ def _varying(groups: dict[tuple, list]) -> list[str]:
     return [k for k, vs in seen.items() if len(vs) > 1 and k not in ("setup", "learner")]
 
 
-def _label(ident: tuple, varying: list[str]) -> str:
+def cell_label(ident: tuple, varying: list[str]) -> str:
     d = dict(ident)
     extra = ", ".join(f"{k.split('.', 1)[1] if '.' in k else k}={d[k]}" for k in varying if k in d)
     return d["learner"] + (f" ({extra})" if extra else "")
 
 
-def _paper_t2(setup: str, area: str) -> tuple | None:
+def paper_table2(setup: str, area: str) -> tuple | None:
     from flexirob_core.evaluation.pipeline import PAPER_TABLE_II
 
     return PAPER_TABLE_II.get(setup, {}).get("areas", {}).get(area)
 
 
-def _areas(rows: list[dict[str, Any]]) -> list[str]:
+def areas_in(rows: list[dict[str, Any]]) -> list[str]:
     names = []
     for r in rows:
         for k in r:
@@ -195,7 +196,7 @@ def _areas(rows: list[dict[str, Any]]) -> list[str]:
 def _table2_text(groups: dict[tuple, list]) -> list[str]:
     from flexirob_core.evaluation.pipeline import PAPER_TABLE_II
 
-    varying = _varying(groups)
+    varying = varying_parameters(groups)
     lines = [
         "Table II sweep — ours: mean ± std [95 % t-interval] over seeds; errors in mm, collisions = "
         "trajectories with ≥ 1 collision (out of the 'trajectories' count)",
@@ -206,7 +207,9 @@ def _table2_text(groups: dict[tuple, list]) -> list[str]:
         paper = PAPER_TABLE_II.get(setup, {})
         seeds = sorted({r["seed"] for r in rs})
         lines.append("")
-        lines.append(f"setup {setup} · {_label(ident, varying)} · n = {len(rs)} (seeds {', '.join(map(str, seeds))})")
+        lines.append(
+            f"setup {setup} · {cell_label(ident, varying)} · n = {len(rs)} (seeds {', '.join(map(str, seeds))})"
+        )
         pts = paper.get("points")
         lines.append(
             f"  {'samples':<34} {stat([r['n_samples'] for r in rs]).text('{:.0f}'):<40} paper {sum(pts) if pts else '—'}"
@@ -217,8 +220,8 @@ def _table2_text(groups: dict[tuple, list]) -> list[str]:
         lines.append(
             f"  {'MSE (normalised)':<34} {stat([r['mse'] for r in rs]).text('{:.3f}'):<40} paper {paper.get('mse') or '—'}"
         )
-        for area in _areas(rs):
-            p = _paper_t2(setup, area)
+        for area in areas_in(rs):
+            p = paper_table2(setup, area)
             n_traj = stat([r.get(f"{area}_trajectories") for r in rs])
             err = stat([r.get(f"{area}_error_mm_mean") for r in rs]).text()
             p_err = f"{p[0]} ± {p[1]}" if p and p[0] is not None else "—"
@@ -237,7 +240,7 @@ def _table2_text(groups: dict[tuple, list]) -> list[str]:
     return lines
 
 
-def _paper_study(key: str | None, learner: str) -> Any:
+def paper_study(key: str | None, learner: str) -> Any:
     """The study paper's value of ``key`` for ``learner`` (None: not reported)."""
     from flexirob_core.study.experiments import PAPER
 
@@ -261,19 +264,19 @@ STUDY_METRICS: tuple[tuple[str, str, str | None], ...] = (
 
 
 def _study_text(groups: dict[tuple, list]) -> list[str]:
-    varying = _varying(groups)
+    varying = varying_parameters(groups)
     lines = ["iCub study sweep — ours: mean ± std [95 % t-interval] over seeds (paper: Droniou et al., 10 min)"]
     for ident, rs in groups.items():
         name = dict(ident)["learner"]
         lines.append("")
-        lines.append(f"{_label(ident, varying)} · n = {len(rs)} (seeds {', '.join(str(r['seed']) for r in rs)})")
+        lines.append(f"{cell_label(ident, varying)} · n = {len(rs)} (seeds {', '.join(str(r['seed']) for r in rs)})")
         for key, text, paper_key in STUDY_METRICS:
             s = stat([r.get(key) for r in rs])
             if s.n == 0:
                 continue
-            p = _paper_study(paper_key, name)
+            p = paper_study(paper_key, name)
             if key == "final_vs_cad_ratio":
-                better = _paper_study("ends_better_than_cad", name)
+                better = paper_study("ends_better_than_cad", name)
                 p = None if better is None else ("< 1" if better else "≥ 1")
             shown = s.text() + (f" (n = {s.n})" if s.n != len(rs) else "")  # e.g. a seed whose CAD run is missing
             lines.append(f"  {text:<34} {shown:<40}" + (f" paper {p}" if p is not None else ""))
@@ -283,7 +286,7 @@ def _study_text(groups: dict[tuple, list]) -> list[str]:
 def report_text(rows: list[dict[str, Any]], progress: SweepProgress | None = None) -> str:
     """The summary of a sweep's rows (module docstring), one block per cell; with ``progress``
     it says how many of the spec's tasks have finished — first thing if the sweep is partial."""
-    rows = _derive(rows)
+    rows = derive_ratios(rows)
     partial = progress is not None and not progress.complete
     out: list[str] = [progress.text(), ""] if partial and progress is not None else []
     for experiment, fmt in (("table2", _table2_text), ("study", _study_text)):
@@ -339,7 +342,7 @@ def write_figures(rows: list[dict[str, Any]], fig_dir: str | Path, progress: Swe
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = _derive(rows)
+    rows = derive_ratios(rows)
     partial = (
         "" if progress is None or progress.complete else f" — partial: {progress.finished} of {progress.total} tasks"
     )
@@ -349,10 +352,10 @@ def write_figures(rows: list[dict[str, Any]], fig_dir: str | Path, progress: Swe
     t2 = [r for r in rows if r["experiment"] == "table2"]
     if t2:
         groups = cells(t2)
-        varying = _varying(groups)
+        varying = varying_parameters(groups)
         setups = list(dict.fromkeys(r["setup"] for r in t2))
-        variants = list(dict.fromkeys(_label(tuple((k, v) for k, v in i if k != "setup"), varying) for i in groups))
-        areas = [a for a in ("left", "middle", "right", "interpolation") if a in _areas(t2)]
+        variants = list(dict.fromkeys(cell_label(tuple((k, v) for k, v in i if k != "setup"), varying) for i in groups))
+        areas = [a for a in ("left", "middle", "right", "interpolation") if a in areas_in(t2)]
         for metric, ylabel, paper_index in (
             ("collisions", "trajectories with a collision", 2),
             ("error_mm_mean", "task error (mm)", 0),
@@ -367,10 +370,10 @@ def write_figures(rows: list[dict[str, Any]], fig_dir: str | Path, progress: Swe
                             for i, g in groups.items()
                             for r in g
                             if dict(i)["setup"] == setup
-                            and _label(tuple((k, x) for k, x in i if k != "setup"), varying) == v
+                            and cell_label(tuple((k, x) for k, x in i if k != "setup"), varying) == v
                         ]
                         series[v].append(stat([r.get(f"{area}_{metric}") for r in rs]))
-                paper = [(_paper_t2(s, area) or (None, None, None))[paper_index] for s in setups]
+                paper = [(paper_table2(s, area) or (None, None, None))[paper_index] for s in setups]
                 _bars(ax, setups, series, paper, ylabel)
                 ax.set_title(area)
             axes[0][0].legend(fontsize=7)
@@ -385,13 +388,13 @@ def write_figures(rows: list[dict[str, Any]], fig_dir: str | Path, progress: Swe
     st = [r for r in rows if r["experiment"] == "study"]
     if st:
         groups = cells(st)
-        varying = _varying(groups)
-        labels = [_label(i, varying) for i in groups]
+        varying = varying_parameters(groups)
+        labels = [cell_label(i, varying) for i in groups]
         shown = [m for m in STUDY_METRICS if any(r.get(m[0]) is not None for r in st)]
         fig, axes = plt.subplots(1, len(shown), figsize=(3.4 * len(shown), 3.8), squeeze=False)
         for ax, (key, text, paper_key) in zip(axes[0], shown, strict=True):
             stats = [stat([r.get(key) for r in g]) for g in groups.values()]
-            paper = [_paper_study(paper_key, dict(i)["learner"]) for i in groups]
+            paper = [paper_study(paper_key, dict(i)["learner"]) for i in groups]
             _bars(ax, labels, {"ours": stats}, paper if paper_key else None, "")
             ax.set_title(text, fontsize=9)
             ax.tick_params(axis="x", labelrotation=45, labelsize=7)
