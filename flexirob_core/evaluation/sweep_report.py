@@ -391,8 +391,12 @@ def write_figures(rows: list[dict[str, Any]], fig_dir: str | Path, progress: Swe
         varying = varying_parameters(groups)
         labels = [cell_label(i, varying) for i in groups]
         shown = [m for m in STUDY_METRICS if any(r.get(m[0]) is not None for r in st)]
-        fig, axes = plt.subplots(1, len(shown), figsize=(3.4 * len(shown), 3.8), squeeze=False)
-        for ax, (key, text, paper_key) in zip(axes[0], shown, strict=True):
+        ncols = min(4, len(shown))  # a grid: one row of eleven panels is too wide to read
+        nrows = -(-len(shown) // ncols)
+        fig, axes = plt.subplots(nrows, ncols, figsize=(3.6 * ncols, 3.4 * nrows), squeeze=False)
+        for ax in axes.flat[len(shown) :]:
+            ax.set_visible(False)
+        for ax, (key, text, paper_key) in zip(axes.flat, shown, strict=False):
             stats = [stat([r.get(key) for r in g]) for g in groups.values()]
             paper = [paper_study(paper_key, dict(i)["learner"]) for i in groups]
             _bars(ax, labels, {"ours": stats}, paper if paper_key else None, "")
