@@ -102,8 +102,8 @@ def test_without_spec_toml_there_is_no_progress_and_a_bad_one_is_refused(tmp_pat
         sweep_progress(out, rows)
 
 
-def _t2_metrics(interp: int, baseline_left: int) -> dict:
-    m = {"n_samples": 500, "epochs": 40, "mse": 0.19, "interpolation_error_mm_mean": 0.1}
+def _t2_metrics(interp: int, baseline_left: int, mse: float = 0.19) -> dict:
+    m = {"n_samples": 500, "epochs": 40, "mse": mse, "interpolation_error_mm_mean": 0.1}
     for area, n in (("left", 25), ("right", 25), ("interpolation", 50)):
         m |= {f"{area}_collisions": 0, f"{area}_trajectories": n, f"{area}_baseline_collisions": 0}
     m["interpolation_collisions"] = interp
@@ -115,7 +115,7 @@ def test_markdown_table2_has_the_papers_row_each_learner_and_the_baseline_once(t
     finished = {}
     for seed, (interp, base) in enumerate([(28, 20), (30, 22), (32, 24)]):
         finished[("D", "reservoir", seed)] = _t2_metrics(interp, base)
-        finished[("D", "lwpr", seed)] = _t2_metrics(40, base)  # the same baseline: one run per (setup, seed)
+        finished[("D", "lwpr", seed)] = _t2_metrics(40, base, 0.0013)  # same baseline: one run per (setup, seed)
         finished[("A", "reservoir", seed)] = _t2_metrics(0, 25)
     out = _folder(tmp_path, finished, TABLE2_SPEC)
     assert main(["sweep-report", str(out), "--markdown"]) == 0
@@ -131,6 +131,8 @@ def test_markdown_table2_has_the_papers_row_each_learner_and_the_baseline_once(t
     assert "| baseline (untaught) | 25 / 0 / 0 | 22.0 ± 2.0 / 0 / 0 |" in lines
     # 30 ± t(0.975, 2) · 2 / √3 = 30 ± 4.97
     assert "| reservoir | [0.0, 0.0] | [25.0, 35.0] |" in lines
+    assert "| lwpr | — | 1.3e-03 · 0.10 |" in lines  # a small MSE in scientific notation, not 0.001
+    assert "| reservoir | 0.190 · 0.10 | 0.190 · 0.10 |" in lines
 
 
 def test_markdown_study_puts_the_paper_beside_ours_and_counts_seeds(tmp_path):

@@ -130,7 +130,13 @@ def _table2_markdown(rows: list[dict[str, Any]]) -> list[str]:
         line = [variant]
         for s in setups:
             rs = per_setup.get(s, [])
-            mse = _spread(stat([r.get("mse") for r in rs]), "{:.3f}")
+            if not rs:
+                line.append("—")
+                continue
+            mse_stat = stat([r.get("mse") for r in rs])
+            # the reservoir stops at 0.2; a batch learner's MSE can be 1e-5: fixed point would show 0.000
+            fine = mse_stat.mean is not None and abs(mse_stat.mean) < 0.01
+            mse = _spread(mse_stat, "{:.1e}" if fine else "{:.3f}")
             err = _spread(stat([r.get("interpolation_error_mm_mean") for r in rs]), "{:.2f}")
             line.append(f"{mse} · {err}")
         out.append(_row(line))
