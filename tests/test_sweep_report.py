@@ -133,6 +133,12 @@ def test_markdown_table2_has_the_papers_row_each_learner_and_the_baseline_once(t
     assert "| reservoir | [0.0, 0.0] | [25.0, 35.0] |" in lines
     assert "| lwpr | — | 1.3e-03 · 0.10 |" in lines  # a small MSE in scientific notation, not 0.001
     assert "| reservoir | 0.190 · 0.10 | 0.190 · 0.10 |" in lines
+    # the text report lists a spread count per seed, in seed order
+    text_lines = (out / "report.txt").read_text().splitlines()
+    at = text_lines.index("setup D · reservoir · n = 3 (seeds 0, 1, 2)")
+    block = text_lines[at : at + 20]
+    i = next(k for k, line in enumerate(block) if line.strip().startswith("interpolation collisions of 50"))
+    assert block[i + 1].split() == ["per", "seed", "28,", "30,", "32"]
 
 
 def test_markdown_study_puts_the_paper_beside_ours_and_counts_seeds(tmp_path):

@@ -230,6 +230,12 @@ def _table2_text(groups: dict[tuple, list]) -> list[str]:
             p_coll = "—" if not p or p[2] is None else str(p[2])
             of = f" of {n_traj.mean:.0f}" if n_traj.mean is not None else ""
             lines.append(f"  {area + ' collisions' + of:<34} {coll:<40} paper {p_coll}")
+            if len(rs) > 1:  # a spread of counts can hide two kinds of seed (all clean, all colliding)
+                by_seed = sorted(rs, key=lambda r: (r["seed"], r["repetition"]))
+                counts = ", ".join(
+                    "—" if r.get(f"{area}_collisions") is None else str(r[f"{area}_collisions"]) for r in by_seed
+                )
+                lines.append(f"  {'  per seed':<34} {counts}")
             base = stat([r.get(f"{area}_baseline_collisions") for r in rs])
             if base.n:
                 lines.append(f"  {area + ' baseline collisions':<34} {base.text('{:.1f}')}")
