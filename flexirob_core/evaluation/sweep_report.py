@@ -226,11 +226,12 @@ def _table2_text(groups: dict[tuple, list]) -> list[str]:
             err = stat([r.get(f"{area}_error_mm_mean") for r in rs]).text()
             p_err = f"{p[0]} ± {p[1]}" if p and p[0] is not None else "—"
             lines.append(f"  {area + ' error mm':<34} {err:<40} paper {p_err}")
-            coll = stat([r.get(f"{area}_collisions") for r in rs]).text("{:.1f}")
+            coll_stat = stat([r.get(f"{area}_collisions") for r in rs])
+            coll = coll_stat.text("{:.1f}")
             p_coll = "—" if not p or p[2] is None else str(p[2])
             of = f" of {n_traj.mean:.0f}" if n_traj.mean is not None else ""
             lines.append(f"  {area + ' collisions' + of:<34} {coll:<40} paper {p_coll}")
-            if len(rs) > 1:  # a spread of counts can hide two kinds of seed (all clean, all colliding)
+            if coll_stat.std:  # a spread of counts can hide two kinds of seed (all clean, all colliding)
                 by_seed = sorted(rs, key=lambda r: (r["seed"], r["repetition"]))
                 counts = ", ".join(
                     "—" if r.get(f"{area}_collisions") is None else str(r[f"{area}_collisions"]) for r in by_seed
