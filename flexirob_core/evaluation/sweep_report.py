@@ -176,6 +176,20 @@ def cell_label(ident: tuple, varying: list[str]) -> str:
     return d["learner"] + (f" ({extra})" if extra else "")
 
 
+#: Table II's areas in the order tables and figures show them.
+AREA_ORDER = ("left", "middle", "right", "interpolation")
+
+
+def by_learner_and_setup(groups: dict[tuple, list]) -> dict[str, dict[str, list[dict[str, Any]]]]:
+    """Table II cells regrouped: learner label (with any swept parameter) → setup → rows."""
+    varying = varying_parameters(groups)
+    table: dict[str, dict[str, list[dict[str, Any]]]] = {}
+    for ident, rs in groups.items():
+        label = cell_label(tuple((k, v) for k, v in ident if k != "setup"), varying)
+        table.setdefault(label, {}).setdefault(dict(ident)["setup"], []).extend(rs)
+    return table
+
+
 def paper_table2(setup: str, area: str) -> tuple | None:
     from flexirob_core.evaluation.pipeline import PAPER_TABLE_II
 
@@ -358,28 +372,19 @@ def write_figures(rows: list[dict[str, Any]], fig_dir: str | Path, progress: Swe
     paths: list[Path] = []
     t2 = [r for r in rows if r["experiment"] == "table2"]
     if t2:
-        groups = cells(t2)
-        varying = varying_parameters(groups)
+        table = by_learner_and_setup(cells(t2))
         setups = list(dict.fromkeys(r["setup"] for r in t2))
-        variants = list(dict.fromkeys(cell_label(tuple((k, v) for k, v in i if k != "setup"), varying) for i in groups))
-        areas = [a for a in ("left", "middle", "right", "interpolation") if a in areas_in(t2)]
+        areas = [a for a in AREA_ORDER if a in areas_in(t2)]
         for metric, ylabel, paper_index in (
             ("collisions", "trajectories with a collision", 2),
             ("error_mm_mean", "task error (mm)", 0),
         ):
             fig, axes = plt.subplots(1, len(areas), figsize=(4.2 * len(areas), 3.6), squeeze=False)
             for ax, area in zip(axes[0], areas, strict=True):
-                series: dict[str, list[Stat]] = {v: [] for v in variants}
-                for setup in setups:
-                    for v in variants:
-                        rs = [
-                            r
-                            for i, g in groups.items()
-                            for r in g
-                            if dict(i)["setup"] == setup
-                            and cell_label(tuple((k, x) for k, x in i if k != "setup"), varying) == v
-                        ]
-                        series[v].append(stat([r.get(f"{area}_{metric}") for r in rs]))
+                series = {
+                    v: [stat([r.get(f"{area}_{metric}") for r in per_setup.get(setup, [])]) for setup in setups]
+                    for v, per_setup in table.items()
+                }
                 paper = [(paper_table2(s, area) or (None, None, None))[paper_index] for s in setups]
                 _bars(ax, setups, series, paper, ylabel)
                 ax.set_title(area)

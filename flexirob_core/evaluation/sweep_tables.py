@@ -12,13 +12,16 @@ start with "partial: n of N tasks".
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from flexirob_core.evaluation.sweep_report import (
+    AREA_ORDER,
     STUDY_METRICS,
     Stat,
     SweepProgress,
     areas_in,
+    by_learner_and_setup,
     cell_label,
     cells,
     derive_ratios,
@@ -27,9 +30,6 @@ from flexirob_core.evaluation.sweep_report import (
     stat,
     varying_parameters,
 )
-
-AREA_ORDER = ("left", "middle", "right", "interpolation")
-
 
 #: The study's columns: what the paper reports, the CAD comparison and the other two contexts.
 STUDY_COLUMNS = (
@@ -73,15 +73,26 @@ def _n_note(n: int, most: int) -> str:
     return f" (n = {n})" if n != most else ""
 
 
+def _learner_rows(table: dict[str, dict[str, list]], setups: list[str], cell: Callable[[str, list], str]) -> list[str]:
+    """One Markdown row per learner: ``cell(setup, rows)`` per setup, a dash where no row is."""
+    return [
+        _row([label, *(cell(s, per_setup[s]) if per_setup.get(s) else "—" for s in setups)])
+        for label, per_setup in table.items()
+    ]
+
+
+def _mse_and_error(rs: list[dict[str, Any]]) -> str:
+    mse = stat([r.get("mse") for r in rs])
+    # the reservoir stops at 0.2; a batch learner's MSE can be 1e-5: fixed point would show 0.000
+    fine = mse.mean is not None and abs(mse.mean) < 0.01
+    err = stat([r.get("interpolation_error_mm_mean") for r in rs])
+    return f"{_spread(mse, '{:.1e}' if fine else '{:.3f}')} · {_spread(err, '{:.2f}')}"
+
+
 def _table2_markdown(rows: list[dict[str, Any]]) -> list[str]:
     groups = cells(rows)
-    varying = varying_parameters(groups)
+    table = by_learner_and_setup(groups)
     setups = list(dict.fromkeys(r["setup"] for r in rows))
-    by_variant: dict[str, dict[str, list[dict[str, Any]]]] = {}
-    for ident, rs in groups.items():
-        d = dict(ident)
-        variant = cell_label(tuple((k, v) for k, v in ident if k != "setup"), varying)
-        by_variant.setdefault(variant, {}).setdefault(d["setup"], []).extend(rs)
     most = max(len(rs) for rs in groups.values())
     areas = {s: [a for a in AREA_ORDER if a in areas_in([r for r in rows if r["setup"] == s])] for s in setups}
     header = _row(["learner", *setups])
@@ -91,6 +102,9 @@ def _table2_markdown(rows: list[dict[str, Any]]) -> list[str]:
         vals = [(paper_table2(setup, a) or (None, None, None))[index] for a in areas[setup]]
         return " / ".join("—" if v is None else f"{v:g}" for v in vals)
 
+    def counts(setup: str, rs: list[dict[str, Any]], suffix: str = "collisions") -> str:
+        return " / ".join(_count(stat([r.get(f"{a}_{suffix}") for r in rs])) for a in areas[setup])
+
     out = [
         f"Collisions of the taught robot, {' / '.join(a for a in AREA_ORDER if any(a in v for v in areas.values()))} "
         f"(trajectories with ≥ 1 collision; mean ± std over seeds, {most} seeds):",
@@ -99,47 +113,15 @@ def _table2_markdown(rows: list[dict[str, Any]]) -> list[str]:
         rule,
         _row(["paper (reservoir)", *(paper_cell(s, 2) for s in setups)]),
     ]
-    for variant, per_setup in by_variant.items():
-        line = [variant]
-        for s in setups:
-            rs = per_setup.get(s, [])
-            if not rs:
-                line.append("—")
-                continue
-            counts = " / ".join(_count(stat([r.get(f"{a}_collisions") for r in rs])) for a in areas[s])
-            line.append(counts + _n_note(len(rs), most))
-        out.append(_row(line))
+    out += _learner_rows(table, setups, lambda s, rs: counts(s, rs) + _n_note(len(rs), most))
     # The untaught baseline is one run per (setup, seed), shared by the learners: count it once.
-    base_line = ["baseline (untaught)"]
-    for s in setups:
-        per_seed = {r["seed"]: r for r in rows if r["setup"] == s}
-        base_line.append(
-            " / ".join(_count(stat([r.get(f"{a}_baseline_collisions") for r in per_seed.values()])) for a in areas[s])
-        )
-    out.append(_row(base_line))
+    once = {s: list({r["seed"]: r for r in rows if r["setup"] == s}.values()) for s in setups}
+    out.append(_row(["baseline (untaught)", *(counts(s, once[s], "baseline_collisions") for s in setups)]))
 
     out += ["", "Interpolation collisions, 95 % t-interval over seeds (clipped at 0):", "", header, rule]
-    for variant, per_setup in by_variant.items():
-        line = [variant]
-        for s in setups:
-            line.append(_interval(stat([r.get("interpolation_collisions") for r in per_setup.get(s, [])])))
-        out.append(_row(line))
-
+    out += _learner_rows(table, setups, lambda s, rs: _interval(stat([r.get("interpolation_collisions") for r in rs])))
     out += ["", "Normalised training MSE · mean task error in the interpolation area (mm):", "", header, rule]
-    for variant, per_setup in by_variant.items():
-        line = [variant]
-        for s in setups:
-            rs = per_setup.get(s, [])
-            if not rs:
-                line.append("—")
-                continue
-            mse_stat = stat([r.get("mse") for r in rs])
-            # the reservoir stops at 0.2; a batch learner's MSE can be 1e-5: fixed point would show 0.000
-            fine = mse_stat.mean is not None and abs(mse_stat.mean) < 0.01
-            mse = _spread(mse_stat, "{:.1e}" if fine else "{:.3f}")
-            err = _spread(stat([r.get("interpolation_error_mm_mean") for r in rs]), "{:.2f}")
-            line.append(f"{mse} · {err}")
-        out.append(_row(line))
+    out += _learner_rows(table, setups, lambda s, rs: _mse_and_error(rs))
     return out
 
 
