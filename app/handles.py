@@ -17,7 +17,7 @@ hand) and the elbow's (−r, u, f) (x–y square: offset 0.243 S (−r + u), up 
 ``tests/browser/helpers.py`` computes the same pixels from the camera in the status.
 
 Only viser's public API: client-scoped scene nodes, ``client.camera.on_update``, and the
-transform controls' drag callbacks.
+transform controls' drag callbacks (async, handing each event to a :class:`GestureQueue`).
 """
 
 from __future__ import annotations
@@ -31,6 +31,8 @@ import viser
 import viser.transforms as vtf
 
 from flexirob_core.errors import DragRefused
+
+from .gestures import GestureQueue
 
 HANDLE_SCALE = 0.35  # gizmo scale S: a square ≈ 8 cm wide, 8.5 cm up/aside of the point
 SQUARE_AT = 0.243  # square centre along each of its plane's axes, in units of S
@@ -81,12 +83,17 @@ class _TabHandles:
 class TabHandles:
     """The handles of every connected tab; see the module docstring.
 
-    ``app`` provides drag_start / drag_to / drag_end / say (the façade's drag API)."""
+    ``app`` provides drag_start / drag_to / drag_end / say (the façade's drag API); every call
+    to it runs on ``gestures``' thread, in the order the tab sent the events. A press on a link
+    (:meth:`take_press`) must be handed in from that same queue."""
 
-    def __init__(self, server: viser.ViserServer, app, on_received: Callable[[str], None]) -> None:
+    def __init__(
+        self, server: viser.ViserServer, app, on_received: Callable[[str], None], gestures: GestureQueue
+    ) -> None:
         self.server = server
         self.app = app
         self._on_received = on_received
+        self._gestures = gestures
         self._tabs: dict[int, _TabHandles] = {}
         self._lock = threading.Lock()
         server.on_client_connect(self._connect)
@@ -163,21 +170,23 @@ class TabHandles:
     def _wire(self, tab: _TabHandles, name: str, g: viser.TransformControlsHandle) -> None:
         handle = _HANDLE_OF.get(name, name)
 
+        # Async: viser awaits these in message order; the façade's work goes to the gesture
+        # queue's one thread, in that order (app/gestures.py: a sync callback may run before
+        # the drag's start, or an older position after a newer one).
+        gestures = self._gestures
+
         @g.on_drag_start
-        def _(event: viser.TransformControlsEvent) -> None:
-            self._start(tab, name)
+        async def _(event: viser.TransformControlsEvent) -> None:
+            gestures.submit(self._start, tab, name)
 
         @g.on_update
         async def _(event: viser.TransformControlsEvent) -> None:
-            self._on_received(handle)  # the drag trace's "recv" (in viser's event loop)
-
-        @g.on_update
-        def _(event: viser.TransformControlsEvent) -> None:
-            self._to(tab, name, np.asarray(g.position, float))
+            self._on_received(handle)  # the drag trace's "recv"
+            gestures.submit(self._to, tab, name, np.asarray(g.position, float))  # this update's position
 
         @g.on_drag_end
-        def _(event: viser.TransformControlsEvent) -> None:
-            self._end(tab, name)
+        async def _(event: viser.TransformControlsEvent) -> None:
+            gestures.submit(self._end, tab, name)
 
     def _start(self, tab: _TabHandles, name: str) -> None:
         """A drag of gizmo ``name`` begins (its square pressed)."""

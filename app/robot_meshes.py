@@ -7,7 +7,9 @@ viser's scene-node drags: pressing on a link and moving the pointer grabs the li
 point under the pointer* (``SceneNodeDragEvent.start_position``, world) and pulls that point
 toward the pointer projected on the plane through it facing the camera
 (``end_position``) — two dimensions at once, as the mouse moves. What a grab does is the
-caller's (``on_grab(LinkPress)``); here it is only drawing and events.
+caller's (``on_grab(LinkPress)``); here it is only drawing and events. ``on_grab`` is called
+on viser's event loop, in the order the tab sent the events, and must return at once (hand the
+press to a :class:`app.gestures.GestureQueue`).
 
 Only public viser API (scene frames, ``add_mesh_trimesh``, ``on_drag``) and yourdfpy's URDF.
 """
@@ -98,7 +100,7 @@ class RobotMeshes:
             return
 
         @node.on_drag
-        def _(event: Any) -> None:
+        async def _(event: Any) -> None:  # awaited in message order (app/gestures.py)
             on_grab(
                 LinkPress(
                     int(event.client_id),

@@ -33,6 +33,7 @@ from flexirob_core.cell.workcell import GRAB
 from flexirob_core.execution.trajectory import DrawingPlane
 from flexirob_core.robot.model import LWR_SPEC
 
+from .gestures import GestureQueue
 from .handles import TabHandles
 from .robot_meshes import LinkPress, RobotMeshes, load_urdf, meshes_per_link
 from .status import Snapshot
@@ -129,10 +130,12 @@ class SceneView:
             section_color=(170, 170, 170),
         )
         # The robot link by link; a press on a moving link grabs it there (app.grab).
-        self.robot = RobotMeshes(server, LWR_SPEC.urdf, GRAB_LINKS, on_grab=self._link_pressed)
+        # A drag's events reach the façade on one thread, in the order the tab sent them.
+        self.gestures = GestureQueue(on_error=app.say)
+        self.robot = RobotMeshes(server, LWR_SPEC.urdf, GRAB_LINKS, on_grab=self.gestures.in_order(self._link_pressed))
         self.robot_red = CollisionOverlay(server, LWR_SPEC.urdf)
         self.handle_names = ("hand", "elbow")
-        self.tab_handles = TabHandles(server, app, app.note_drag_received)
+        self.tab_handles = TabHandles(server, app, app.note_drag_received, self.gestures)
         self._area_nodes: dict[str, Any] = {}
         self._area_labels: dict[str, Any] = {}
         self._hot: tuple | None = None  # (area, inside, ok) drawn
@@ -245,6 +248,7 @@ class SceneView:
 
     def stop(self) -> None:
         self._stop.set()
+        self.gestures.close()
 
     def _loop(self) -> None:
         """Render at ``rate_hz`` on a fixed schedule; a drag target the simulation has just

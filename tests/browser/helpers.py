@@ -132,7 +132,8 @@ class ServerProcess:
                     f"timed out after {timeout} s waiting for {what}; last status: "
                     f"mode={s['mode']} samples={s['sample_count']} areas={s['areas']} "
                     f"drag_owner={s.get('drag_owner')} teaching={s.get('teaching', {}).get('blocked')} "
-                    f"training={s['training']} messages={s['messages']}"
+                    f"training={s['training']} messages={s['messages']} forces={s.get('forces')} "
+                    f"hand={s.get('hand')} elbow={s.get('elbow')}"
                 )
             time.sleep(interval)
 
