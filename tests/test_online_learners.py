@@ -313,3 +313,28 @@ def test_issgpr_fits_its_length_scales_then_stays_exact_least_squares():
     config, arrays = m.export_params()
     again = IssgprLearner.import_params(json.loads(json.dumps(config)), arrays)
     np.testing.assert_array_equal(again.predict(x[:5]), m.predict(x[:5]))
+
+
+def test_issgpr_batch_fit_takes_its_length_scales_from_the_whole_batch():
+    """A taught session lists its areas one after another: streaming alone fits ℓ on the first
+    area; the batch fit on samples spread over every area (issgpr.IssgprLearner.fit)."""
+    from flexirob_core.learning.issgpr import fit_hyperparameters
+
+    rng = np.random.default_rng(8)
+    left = np.c_[rng.uniform(0.40, 0.55, 60), rng.uniform(0.32, 0.44, 60), rng.uniform(0.26, 0.39, 60)]
+    x = np.r_[left, left * [1.0, -1.0, 1.0]]  # the right area mirrors the left, listed after it
+    y = np.c_[np.tanh(3 * x[:, 1]) + 0.05 * np.sin(40 * x[:, 0]), 1.0 + 0.3 * x[:, 0] - 0.5 * x[:, 2]]
+    batch = IssgprLearner(n_features=80, fit_samples=40, seed=2)
+    batch.fit(x, y)
+    pick = np.unique(np.linspace(0, len(x) - 1, 40).round().astype(int))
+    assert (pick < 60).sum() == 20 == (pick >= 60).sum()
+    np.testing.assert_allclose(batch.fitted[0], fit_hyperparameters(x[pick], y[pick], 1e-6 + 1e-12)[0])
+    phi = np.array([batch.features(xi) for xi in x])  # then exact least squares on every sample
+    w = np.linalg.solve((1e-6 + 1e-12) * np.eye(80) + phi.T @ phi, phi.T @ y)
+    np.testing.assert_allclose(batch.weights(), w, rtol=1e-6, atol=1e-6 * np.abs(w).max())
+
+    online = IssgprLearner(n_features=80, fit_samples=40, seed=2)
+    for xi, yi in zip(x, y, strict=True):
+        online.update(xi, yi)
+    np.testing.assert_allclose(online.fitted[0], fit_hyperparameters(x[:40], y[:40], 1e-6 + 1e-12)[0])
+    assert not np.allclose(online.fitted[0], batch.fitted[0], rtol=0.05)

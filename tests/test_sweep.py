@@ -206,6 +206,24 @@ def test_result_store_writes_atomically_and_reloads(tmp_path):
     assert mode == 0o666 & ~umask  # shareable, not mkstemp's 0600
 
 
+def test_a_kept_taught_session_reloads_and_a_damaged_one_is_taught_again(tmp_path):
+    from flexirob_core.evaluation.sweep import TaughtSetup
+    from flexirob_core.persistence.session import load_session
+
+    session = load_session(ROOT / "tests" / "data" / "trained_A.flexirob")
+    store = ResultStore(tmp_path)
+    assert store.taught("k1") is None
+    store.add_taught("k1", TaughtSetup(session, 61.5, 60.25))
+    back = ResultStore(tmp_path).taught("k1")
+    assert back is not None and back.reused and (back.teach_s, back.teach_cpu_s) == (61.5, 60.25)
+    for a, b in zip(session.dataset(), back.session.dataset(), strict=True):
+        assert a.tobytes() == b.tobytes()  # bit for bit: a cell trains on exactly these samples
+    (tmp_path / "taught" / "k1.flexirob").write_bytes(b"PK\x03\x04 not a session")
+    assert store.taught("k1") is None
+    (tmp_path / "taught" / "k2.json").write_text('{"teach_key": "k1", "teach_s": 1, "teach_cpu_s": 1}')
+    assert store.taught("k2") is None  # a file under another key is not this session
+
+
 # --------------------------------------------------------------------------------------------
 # on a real 2-worker Dask LocalCluster
 
@@ -245,6 +263,23 @@ def test_table2_sweep_on_two_workers_then_report(tmp_path, capsys):
     assert (out / "figures" / "table2_collisions.png").stat().st_size > 1000
     assert (out / "report.txt").read_text().startswith("Table II sweep")
     assert any(line.startswith("| reservoir | ") for line in (out / "report.md").read_text().splitlines())
+
+    # A second learner into the same folder trains on the sessions the first run taught (not
+    # taught again), and a cell run again on a kept session gives the result it gave before.
+    assert len(list((out / "taught").glob("*.flexirob"))) == 2 == len(list((out / "taught").glob("*.json")))
+    first = {r["params"]["seed"]: r for r in raw}
+    (out / "raw" / f"{first[0]['key']}.json").unlink()
+    spec.write_text(spec.read_text().replace('learners = ["reservoir"]', 'learners = ["reservoir", "esn-ridge"]'))
+    capsys.readouterr()
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "2"]) == 0
+    assert "2 taught session(s) reused" in capsys.readouterr().err
+    again = [json.loads((out / "raw" / f"{k}.json").read_text()) for k in _keys_in_table(out)]
+    assert len(again) == 4 and all(r["metrics"]["teach_reused"] for r in again if r["key"] != first[1]["key"])
+    redo = next(r for r in again if r["key"] == first[0]["key"])
+    same = ("n_samples", "epochs", "mse", "left_collisions", "interpolation_collisions", "interpolation_error_mm_mean")
+    assert {k: redo["metrics"][k] for k in same} == {k: first[0]["metrics"][k] for k in same}
+    for r in again:
+        assert r["metrics"]["n_samples"] == first[r["params"]["seed"]]["metrics"]["n_samples"]
 
 
 @pytest.mark.slow

@@ -528,6 +528,7 @@ class TaughtSetup:
     session: Any  # flexirob_core.persistence.session.Session
     teach_s: float
     teach_cpu_s: float  # CPU time of the worker process (s): what the work costs, whatever the load
+    reused: bool = False  # read from DIR/taught/ (an earlier run taught it; the times are that run's)
 
 
 def _scene(setup: str, text: str):
@@ -637,6 +638,7 @@ def run_table2_cell(task: SweepTask, taught: TaughtSetup, baseline: BaselineRun 
     metrics |= {
         "teach_s": taught.teach_s,
         "teach_cpu_s": taught.teach_cpu_s,
+        "teach_reused": taught.reused,
         "baseline_s": baseline.baseline_s if baseline is not None else None,
         "baseline_cpu_s": baseline.baseline_cpu_s if baseline is not None else None,
         "train_s": t1 - t0,
@@ -770,7 +772,10 @@ def write_text(path: Path, text: str) -> None:
 
 class ResultStore:
     """DIR/raw/<key>.json per finished task (written atomically), DIR/results.csv the table,
-    DIR/failed/<key>.json for tasks that raised (retried by the next run)."""
+    DIR/failed/<key>.json for tasks that raised (retried by the next run), and
+    DIR/taught/<teach key>.flexirob + .json: each taught Table II session with its teaching
+    times, so that a later run into the folder (more learners, more points) trains on the same
+    sessions without teaching them again (≈ 1 CPU-min per setup and seed)."""
 
     def __init__(self, out_dir: str | os.PathLike[str]) -> None:
         self.dir = Path(out_dir)
@@ -805,6 +810,33 @@ class ResultStore:
     def fail(self, task: SweepTask, error: str) -> None:
         doc = {"key": task.key, "params": task.params(), "error": error, "worker": None}
         self._write(self.dir / "failed" / f"{task.key}.json", json.dumps(doc, indent=1) + "\n")
+
+    def taught(self, teach_key: str) -> TaughtSetup | None:
+        """The session an earlier run taught under ``teach_key``, or None if there is none or it
+        does not load (a damaged file is taught again, never trusted)."""
+        from flexirob_core.persistence.session import load_session
+
+        base = self.dir / "taught" / teach_key
+        if not base.with_suffix(".json").is_file():
+            return None
+        try:
+            meta = json.loads(base.with_suffix(".json").read_text(encoding="utf-8"))
+            if meta.get("teach_key") != teach_key:
+                return None
+            session = load_session(base.with_suffix(".flexirob"))
+            return TaughtSetup(session, float(meta["teach_s"]), float(meta["teach_cpu_s"]), reused=True)
+        except (OSError, ValueError, KeyError, TypeError, AttributeError, FlexirobError):
+            return None
+
+    def add_taught(self, teach_key: str, taught: TaughtSetup) -> None:
+        """Keep a taught session (the session file first: its .json marks it complete)."""
+        from flexirob_core.persistence.session import save_session
+
+        base = self.dir / "taught" / teach_key
+        base.parent.mkdir(exist_ok=True)
+        save_session(taught.session, base.with_suffix(".flexirob"))
+        meta = {"teach_key": teach_key, "teach_s": taught.teach_s, "teach_cpu_s": taught.teach_cpu_s}
+        self._write(base.with_suffix(".json"), json.dumps(meta, indent=1) + "\n")
 
     def write_spec(self, text: str) -> None:
         self._write(self.dir / "spec.toml", text)

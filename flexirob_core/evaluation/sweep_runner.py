@@ -27,6 +27,7 @@ from flexirob_core.evaluation.sweep import (
     ResultStore,
     SweepSpec,
     SweepTask,
+    TaughtSetup,
     expand,
     run_baseline,
     run_study_task,
@@ -110,18 +111,28 @@ def dask_client(scheduler: str | None = None, n_workers: int | None = None) -> I
         cluster.close()
 
 
-def _submit(client, todo: list[SweepTask], retries: int) -> dict:
-    """Futures of the tasks' results; Table II cells depend on shared teach / baseline futures."""
+def _submit(client, todo: list[SweepTask], retries: int, store: ResultStore) -> tuple[dict, dict, int]:
+    """Futures of the tasks' results; Table II cells depend on shared teach / baseline futures.
+
+    Returns (cell/study futures → task, new teach futures → teach key, taught sessions reused
+    from ``store``): a session taught before is sent to the workers instead of taught again."""
     teach: dict[str, object] = {}
     baseline: dict[str, object] = {}
     futures = {}
+    new_teach = {}
+    reused = 0
     for t in todo:
         if t.experiment == "study":
             fut = client.submit(run_study_task, t, key=f"flexirob-study-{t.key}", retries=retries, pure=False)
         else:
             tk = t.teach_key
+            if tk not in teach and (known := store.taught(tk)) is not None:
+                # A task returning its argument, not scatter: Dask can recompute it if the
+                # worker holding it is lost.
+                teach[tk] = client.submit(_as_taught, known, key=f"flexirob-taught-{tk}", pure=False)
+                reused += 1
             if tk not in teach:
-                teach[tk] = client.submit(
+                teach[tk] = new_teach_future = client.submit(
                     teach_setup,
                     t.setup,
                     t.scene_text,
@@ -131,6 +142,7 @@ def _submit(client, todo: list[SweepTask], retries: int) -> dict:
                     retries=retries,
                     pure=False,
                 )
+                new_teach[new_teach_future] = tk
             bk = t.baseline_key
             if bk is not None and bk not in baseline:
                 baseline[bk] = client.submit(
@@ -153,9 +165,24 @@ def _submit(client, todo: list[SweepTask], retries: int) -> dict:
                 pure=False,
             )
         futures[fut] = t
-    # Only the cells are held from here: Dask keeps a shared teach/baseline result while a
-    # dependent cell still needs it, and recomputes it if the worker holding it is lost.
-    return futures
+    # Only the cells (and new teachings, until stored) are held from here: Dask keeps a shared
+    # teach/baseline result while a dependent cell still needs it, and recomputes it if the
+    # worker holding it is lost.
+    return futures, new_teach, reused
+
+
+def _as_taught(taught: TaughtSetup) -> TaughtSetup:
+    return taught
+
+
+def _keep_taught(store: ResultStore, teach_key: str, fut, say: Progress) -> None:
+    """Store a finished teaching (a failed one fails its cells, which report it)."""
+    try:
+        if fut.status == "finished":
+            store.add_taught(teach_key, fut.result())
+    except Exception as exc:  # a session that cannot be kept is taught again next run
+        say(f"sweep: taught session {teach_key} not kept: {exc}")
+    fut.release()
 
 
 def run_sweep(
@@ -186,8 +213,13 @@ def run_sweep(
     say(progress_line(done, len(tasks), skipped, failed, 0.0))
     if todo:
         with dask_client(scheduler, n_workers) as client:
-            futures = _submit(client, todo, spec.retries)
-            for fut in as_completed(list(futures)):
+            futures, new_teach, reused = _submit(client, todo, spec.retries, store)
+            if reused:
+                say(f"sweep: {reused} taught session(s) reused from {store.dir / 'taught'}")
+            for fut in as_completed([*futures, *new_teach]):
+                if fut in new_teach:
+                    _keep_taught(store, new_teach.pop(fut), fut, say)
+                    continue
                 task = futures.pop(fut)
                 try:
                     result = fut.result()

@@ -40,7 +40,9 @@ bounded to ℓ ∈ [1e−2, 1e2], σ_f ∈ [1e−3, 1e3]). Only the fitted ℓ i
 the fitted σ_f made the errors twice as large (docs/online-learners.md). Until the fit the model
 runs with the provisional ℓ = 1; at sample ``fit_samples`` the features are redrawn with the
 fitted ℓ (same random draws, Ω = Ω₀ diag(1/ℓ)) and A, c rebuilt from the kept samples — a
-one-off cost (≈ 1 s CPU for D = 1000, 7 inputs). A number or one number per input fixes ℓ
+one-off cost (≈ 1 s CPU for D = 1000, 7 inputs). A batch :meth:`IssgprLearner.fit` (Table II,
+the browser's training) fits ℓ first on ``fit_samples`` samples spread evenly over the whole
+batch — every taught area, not the first one only. A number or one number per input fixes ℓ
 instead (the earlier default was 1 rad for every joint).
 """
 
@@ -54,7 +56,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from flexirob_core.errors import LearnerError
-from flexirob_core.learning.base import configure, register_learner
+from flexirob_core.learning.base import FitResult, ProgressCallback, configure, register_learner, validate_dataset
 from flexirob_core.learning.online import OnlineLearner, as_vector
 
 
@@ -346,13 +348,35 @@ class IssgprLearner(OnlineLearner):
             if len(self._fit_x) >= self.config.fit_samples:
                 self._refit()
 
+    def fit(self, x: np.ndarray, q: np.ndarray, progress: ProgressCallback | None = None) -> FitResult:
+        """Batch fit: with ``length_scale`` None and at least ``fit_samples`` samples, ℓ is fitted
+        first on ``fit_samples`` samples spread evenly over the whole batch, then every sample
+        is streamed in. (Streaming alone would fit ℓ on the first ``fit_samples``: a taught
+        session lists its areas one after another, so that is one area, whose few centimetres
+        say nothing about the length scale across the gap to the next one — a short ℓ there and
+        the posterior falls back to its zero mean, q = 0, between the areas.)"""
+        x, q = validate_dataset(x, q, n_in=self.n_in or np.shape(x)[-1], n_out=self.n_out or np.shape(q)[-1])
+        n = len(x)
+        if self.config.length_scale is None and self.fitted is None and self._n == 0 and n >= self.config.fit_samples:
+            if self.n_in is None:
+                self._draw_features(x.shape[1])
+            pick = np.unique(np.linspace(0, n - 1, self.config.fit_samples).round().astype(int))
+            self._set_length_scales(x[pick], q[pick])
+        return super().fit(x, q, progress)
+
+    def _set_length_scales(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Fit ℓ, σ_f on (x, y) by the marginal likelihood; redraw the features with ℓ. Returns Ω."""
+        ell, sf = fit_hyperparameters(x, y, self.config.regulariser + self.config.jitter)
+        self.fitted = (ell, sf)
+        self.omega = self._omega0 / ell
+        self._fit_x, self._fit_y = [], []
+        return self.omega
+
     def _refit(self) -> None:
         """Fit ℓ, σ_f on the kept samples, redraw the features with them and rebuild A, c."""
         x, y = np.array(self._fit_x), np.array(self._fit_y)
-        ell, sf = fit_hyperparameters(x, y, self.config.regulariser + self.config.jitter)
-        self.fitted = (ell, sf)
         _, phase = self._feature_map()
-        self.omega = omega = self._omega0 / ell
+        omega = self._set_length_scales(x, y)
         # σ_f stays signal_amplitude: with D ≪ N the weights' prior scale acts as the ridge, and the
         # fitted σ_f (0.42 m on the 7 → 3 stream) doubled the error (docs/online-learners.md)
         phi = self._amp * np.cos(x @ omega.T + phase)  # (N, D)
@@ -361,7 +385,6 @@ class IssgprLearner(OnlineLearner):
         self.r = np.ascontiguousarray(np.linalg.cholesky(a).T)
         self.c = phi.T @ y
         self._stale = max(self._stale, 1)
-        self._fit_x, self._fit_y = [], []
 
     @property
     def n_updates(self) -> int:
