@@ -317,7 +317,8 @@ def test_issgpr_fits_its_length_scales_then_stays_exact_least_squares():
 
 def test_issgpr_batch_fit_takes_its_length_scales_from_the_whole_batch():
     """A taught session lists its areas one after another: streaming alone fits ℓ on the first
-    area; the batch fit on samples spread over every area (issgpr.IssgprLearner.fit)."""
+    area; the batch fit on samples spread over every area, with the batch's mean as the prior
+    mean (issgpr.IssgprLearner.fit)."""
     from flexirob_core.learning.issgpr import fit_hyperparameters
 
     rng = np.random.default_rng(8)
@@ -328,10 +329,18 @@ def test_issgpr_batch_fit_takes_its_length_scales_from_the_whole_batch():
     batch.fit(x, y)
     pick = np.unique(np.linspace(0, len(x) - 1, 40).round().astype(int))
     assert (pick < 60).sum() == 20 == (pick >= 60).sum()
-    np.testing.assert_allclose(batch.fitted[0], fit_hyperparameters(x[pick], y[pick], 1e-6 + 1e-12)[0])
+    mu = y.mean(axis=0)
+    np.testing.assert_allclose(batch.y_mean, mu)
+    np.testing.assert_allclose(batch.fitted[0], fit_hyperparameters(x[pick], y[pick] - mu, 1e-6 + 1e-12)[0])
     phi = np.array([batch.features(xi) for xi in x])  # then exact least squares on every sample
-    w = np.linalg.solve((1e-6 + 1e-12) * np.eye(80) + phi.T @ phi, phi.T @ y)
+    w = np.linalg.solve((1e-6 + 1e-12) * np.eye(80) + phi.T @ phi, phi.T @ (y - mu))
     np.testing.assert_allclose(batch.weights(), w, rtol=1e-6, atol=1e-6 * np.abs(w).max())
+    np.testing.assert_allclose(batch.predict(x[:3]), mu + phi[:3] @ w, rtol=1e-9, atol=1e-9)
+    config, arrays = batch.export_params()
+    back = IssgprLearner.import_params(config, arrays)
+    np.testing.assert_array_equal(back.predict(x[:5]), batch.predict(x[:5]))
+    y1, _ = back.predict_with_jacobian(x[7])
+    np.testing.assert_allclose(y1, batch.predict(x[7:8])[0], rtol=1e-12)
 
     online = IssgprLearner(n_features=80, fit_samples=40, seed=2)
     for xi, yi in zip(x, y, strict=True):

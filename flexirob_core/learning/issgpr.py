@@ -11,7 +11,7 @@ and the GP posterior mean becomes regularised least squares in feature space::
     A = λ I + Σ_k φ(x_k) φ(x_k)ᵀ = RᵀR        (R: D×D upper triangular)
     c = Σ_k φ(x_k) y_kᵀ                        (D × n_out, one column per output)
     W = A⁻¹ c = R⁻¹ (R⁻ᵀ c)                    (two triangular solves)
-    ŷ(x) = Wᵀ φ(x)
+    ŷ(x) = μ + Wᵀ φ(x)                         (μ: the prior mean; c then sums φ (y − μ)ᵀ)
 
 λ is the noise variance σ_n² (output units², e.g. m²). Each sample costs one rank-one Cholesky
 update R ← chol(RᵀR + φφᵀ) — O(D²), done by a numba-compiled Givens sweep — plus the O(D·n_out)
@@ -42,7 +42,10 @@ runs with the provisional ℓ = 1; at sample ``fit_samples`` the features are re
 fitted ℓ (same random draws, Ω = Ω₀ diag(1/ℓ)) and A, c rebuilt from the kept samples — a
 one-off cost (≈ 1 s CPU for D = 1000, 7 inputs). A batch :meth:`IssgprLearner.fit` (Table II,
 the browser's training) fits ℓ first on ``fit_samples`` samples spread evenly over the whole
-batch — every taught area, not the first one only. A number or one number per input fixes ℓ
+batch — every taught area, not the first one only — and takes the batch's mean as the prior
+mean μ (streaming keeps μ = 0, as in the iCub study's runs): away from the data a GP falls
+back to its prior mean (with random features only roughly: between the areas, not arbitrarily
+far), and μ = 0 is the arm pointing straight up. A number or one number per input fixes ℓ
 instead (the earlier default was 1 rad for every joint).
 """
 
@@ -278,6 +281,10 @@ class IssgprLearner(OnlineLearner):
         self._fit_x: list[np.ndarray] = []
         self._fit_y: list[np.ndarray] = []
         self.fitted: tuple[np.ndarray, float] | None = None
+        #: μ (n_out,): the GP's constant prior mean, output units; None = 0 (streaming). A batch
+        #: fit takes the batch's mean, so that far from every sample the prediction falls back to
+        #: the mean taught posture, not to q = 0 (the arm straight up).
+        self.y_mean: np.ndarray | None = None
         if self.n_in is not None:
             self._draw_features(self.n_in)
         if self.n_in is not None and self.n_out is not None:
@@ -338,7 +345,7 @@ class IssgprLearner(OnlineLearner):
         y = as_vector(y, self.n_out, "y", self.name)
         phi = self.features(x)
         r, c, _ = self._stats()
-        c += np.outer(phi, y)  # in place: c is self.c
+        c += np.outer(phi, self._centred(y))  # in place: c is self.c
         _cholupdate(r, phi.copy())
         self._n += 1
         self._stale += 1
@@ -361,8 +368,13 @@ class IssgprLearner(OnlineLearner):
             if self.n_in is None:
                 self._draw_features(x.shape[1])
             pick = np.unique(np.linspace(0, n - 1, self.config.fit_samples).round().astype(int))
-            self._set_length_scales(x[pick], q[pick])
+            self.y_mean = q.mean(axis=0)
+            self._set_length_scales(x[pick], q[pick] - self.y_mean)
         return super().fit(x, q, progress)
+
+    def _centred(self, y: np.ndarray) -> np.ndarray:
+        """y − μ (the GP models the deviation from its prior mean)."""
+        return y if self.y_mean is None else y - self.y_mean
 
     def _set_length_scales(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Fit ℓ, σ_f on (x, y) by the marginal likelihood; redraw the features with ℓ. Returns Ω."""
@@ -383,7 +395,7 @@ class IssgprLearner(OnlineLearner):
         a = phi.T @ phi
         a[np.diag_indices_from(a)] += self.config.regulariser + self.config.jitter
         self.r = np.ascontiguousarray(np.linalg.cholesky(a).T)
-        self.c = phi.T @ y
+        self.c = phi.T @ self._centred(y)
         self._stale = max(self._stale, 1)
 
     @property
@@ -409,7 +421,7 @@ class IssgprLearner(OnlineLearner):
         amp = self._amp
         y = amp * (w.T @ np.cos(arg))
         jac = -amp * ((w.T * np.sin(arg)) @ omega)
-        return y, jac
+        return (y if self.y_mean is None else y + self.y_mean), jac
 
     def predict(self, x: np.ndarray) -> np.ndarray:
         """ŷ (n × n_out) for inputs x (n × n_in), vectorised (the map is static)."""
@@ -419,7 +431,8 @@ class IssgprLearner(OnlineLearner):
         if x.ndim != 2 or x.shape[1] != self.n_in or not np.all(np.isfinite(x)):
             raise LearnerError(f"issgpr: x must be finite with shape (n, {self.n_in}), got {x.shape}")
         omega, phase = self._feature_map()
-        return self._amp * np.cos(x @ omega.T + phase) @ self.weights()
+        y = self._amp * np.cos(x @ omega.T + phase) @ self.weights()
+        return y if self.y_mean is None else y + self.y_mean
 
     # --- persistence ------------------------------------------------------------------------
     def export_params(self) -> tuple[dict, dict[str, np.ndarray]]:
@@ -441,6 +454,8 @@ class IssgprLearner(OnlineLearner):
                 "c": c.copy(),
                 "w": self.weights(force=True).copy(),
             }
+            if self.y_mean is not None:
+                arrays["y_mean"] = self.y_mean.copy()
             if self.config.length_scale is None and self.fitted is None:  # still collecting for the fit
                 n_in, n_out = omega.shape[1], c.shape[1]
                 arrays["fit_x"] = np.array(self._fit_x).reshape(-1, n_in)
@@ -465,6 +480,10 @@ class IssgprLearner(OnlineLearner):
         self.omega, self.phase = np.array(arrays["omega"], float), np.array(arrays["phase"], float)
         self.r, self.c = np.array(arrays["r"], float), np.array(arrays["c"], float)
         self._w, self._stale, self._n = np.array(arrays["w"], float), 0, n
+        if "y_mean" in arrays:  # absent in models written before 0.3.0's batch fit: a zero mean
+            if np.shape(arrays["y_mean"]) != (no,) or not np.all(np.isfinite(arrays["y_mean"])):
+                raise LearnerError(f"bad issgpr parameters: array 'y_mean' not finite of shape ({no},)")
+            self.y_mean = np.array(arrays["y_mean"], float)
         if self.config.length_scale is None:
             fitted = config.get("fitted")
             if fitted is not None:
