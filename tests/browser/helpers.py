@@ -133,7 +133,7 @@ class ServerProcess:
                     f"mode={s['mode']} samples={s['sample_count']} areas={s['areas']} "
                     f"drag_owner={s.get('drag_owner')} teaching={s.get('teaching', {}).get('blocked')} "
                     f"training={s['training']} messages={s['messages']} forces={s.get('forces')} "
-                    f"hand={s.get('hand')} elbow={s.get('elbow')}"
+                    f"hand={s.get('hand')} elbow={s.get('elbow')} t={s.get('t')} mode_log={s.get('mode_log', [])[-4:]}"
                 )
             time.sleep(interval)
 
@@ -161,6 +161,27 @@ def project(status: dict, client: str, point, width: int, height: int) -> tuple[
     xc, yc, zc = d @ r, d @ u, d @ f
     t = np.tan(cam["fov"] / 2.0)
     return (xc / (zc * t * width / height) + 1) / 2 * width, (1 - yc / (zc * t)) / 2 * height
+
+
+def slide(
+    server: ServerProcess, page, status: dict, client: str, move, start, delta, force: str, steps: int = 10
+) -> float:
+    """Move the pointer (``move(x, y)``: the mouse's or a finger's) from world point ``start`` by
+    ``delta`` (m) in ``steps`` steps of 50 ms, as projected on the page; returns the largest pull
+    on ``force`` (N) the status showed meanwhile — a pull is transient: the arm catches up with
+    a pointer that stops."""
+    w, h = canvas_size(page)
+    peak = 0.0
+    for k in range(1, steps + 1):
+        move(*project(status, client, np.asarray(start) + k / steps * np.asarray(delta), w, h))
+        time.sleep(0.05)
+        peak = max(peak, server.status()["forces"].get(force, 0.0))
+    return peak
+
+
+def pulled(server: ServerProcess, peak: float, force: str, above: float, what: str) -> dict:
+    """The status once ``force`` has pulled with more than ``above`` N (during the slide or after)."""
+    return server.wait_for(lambda s: max(peak, s["forces"].get(force, 0.0)) > above, 10, what)
 
 
 def canvas_size(page) -> tuple[int, int]:

@@ -159,6 +159,8 @@ def test_a_watching_tabs_drag_never_starts_an_area(viewer, browser, server):
         time.sleep(1.0)
         watcher = Student(server, other, other_client)
         n_areas = len(server.status()["areas"])
+        # at rest first, or the drag's switch into gravity compensation would not show
+        server.wait_for(lambda s: s["mode"] != "gravity_compensation", 60, "the arm at rest")
         t_modes = server.status()["t"]
         s = server.status()
         from .helpers import camera_axes

@@ -25,7 +25,9 @@ from .helpers import (
     pad_frame,
     pad_points_px,
     project,
+    pulled,
     shot,
+    slide,
 )
 
 pytestmark = pytest.mark.browser
@@ -63,6 +65,9 @@ def test_page_loads_and_3d_view_is_not_blank(viewer, server):
 
 def test_mouse_drag_on_hand_moves_robot_into_gravity_compensation(viewer, server):
     page, client = viewer
+    # The arm at rest first: a server just started may still be settling in gravity
+    # compensation, and the drag's switch into it would not show.
+    server.wait_for(lambda s: s["mode"] == "holding", 30, "the arm at rest")
     before = np.array(server.status()["hand"])
     t_modes = server.status()["t"]
     drag_handle(server, page, client, "hand", axis=2, offsets_m=np.linspace(0.0, 0.10, 12), step_s=0.03, release=False)
@@ -272,10 +277,8 @@ def test_pressing_on_the_arm_grabs_it_where_pressed(viewer, server):
     page.mouse.move(*project(s, client, on_arm, w, h))
     page.mouse.down()
     try:
-        for k in range(1, 11):
-            page.mouse.move(*project(s, client, on_arm + k * 0.012 * r, w, h))
-            time.sleep(0.05)
-        s = server.wait_for(lambda s: s["forces"].get("grab", 0.0) > 1.0, 10, "the grabbed point to pull")
+        peak = slide(server, page, s, client, page.mouse.move, on_arm, 0.12 * r, "grab")
+        s = pulled(server, peak, "grab", 1.0, "the grabbed point to pull")
         assert s["drag_owner"] == int(client)
         server.wait_for(
             lambda s: "gravity_compensation" in server.modes_since(s, t_modes), 10, "gravity compensation while held"

@@ -21,7 +21,9 @@ from .helpers import (
     newest_client,
     open_viewer,
     project,
+    pulled,
     shot,
+    slide,
 )
 
 pytestmark = pytest.mark.browser
@@ -44,24 +46,6 @@ def tablet(browser, server):
     page.context.close()
 
 
-def slide(finger: Finger, server: ServerProcess, status: dict, client: str, start, delta, force: str) -> float:
-    """Move the finger from world point ``start`` by ``delta`` (m) in ten steps, as projected on
-    screen; returns the largest pull on ``force`` (N) the status showed meanwhile (a pull is
-    transient: the arm catches up with a still finger)."""
-    w, h = canvas_size(finger.page)
-    peak, steps = 0.0, 10
-    for k in range(1, steps + 1):
-        finger.move(*project(status, client, np.asarray(start) + k / steps * np.asarray(delta), w, h))
-        time.sleep(0.05)
-        peak = max(peak, server.status()["forces"].get(force, 0.0))
-    return peak
-
-
-def pulled(server: ServerProcess, peak: float, force: str, above: float, what: str) -> dict:
-    """The status once ``force`` has pulled with more than ``above`` N (during the slide or after)."""
-    return server.wait_for(lambda s: max(peak, s["forces"].get(force, 0.0)) > above, 10, what)
-
-
 def test_a_finger_on_the_hand_square_drags_the_hand(tablet, server):
     page, client = tablet
     server.wait_for(lambda s: s["mode"] == "holding", 30, "the arm at rest")
@@ -73,9 +57,8 @@ def test_a_finger_on_the_hand_square_drags_the_hand(tablet, server):
     t0 = s["t"]
     finger = Finger(page, gx, gy)
     try:
-        peak = slide(
-            finger, server, s, client, grip, -0.08 * r + 0.04 * u, "hand"
-        )  # 8 cm left, 4 cm up, facing the camera
+        left_up = -0.08 * r + 0.04 * u  # 8 cm left, 4 cm up, in the plane facing the camera
+        peak = slide(server, page, s, client, finger.move, grip, left_up, "hand")
         s = pulled(server, peak, "hand", 0.5, "the finger to pull the hand")
         assert s["drag_owner"] == int(client)
         server.wait_for(
@@ -101,7 +84,7 @@ def test_a_finger_pressed_on_the_upper_arm_grabs_it_there(tablet, server):
     w, h = canvas_size(page)
     finger = Finger(page, *project(s, client, on_arm, w, h))
     try:
-        peak = slide(finger, server, s, client, on_arm, 0.12 * r, "grab")
+        peak = slide(server, page, s, client, finger.move, on_arm, 0.12 * r, "grab")
         s = pulled(server, peak, "grab", 1.0, "the finger's grab to pull")
         assert s["drag_owner"] == int(client)
         server.wait_for(
