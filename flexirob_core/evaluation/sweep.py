@@ -817,10 +817,11 @@ class ResultStore:
         from flexirob_core.persistence.session import load_session
 
         base = self.dir / "taught" / teach_key
-        if not base.with_suffix(".json").is_file():
+        meta_path = base.with_suffix(".json")
+        if not meta_path.is_file():
             return None
         try:
-            meta = json.loads(base.with_suffix(".json").read_text(encoding="utf-8"))
+            meta = json.loads(meta_path.read_text(encoding="utf-8"))
             if meta.get("teach_key") != teach_key:
                 return None
             session = load_session(base.with_suffix(".flexirob"))

@@ -59,7 +59,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from flexirob_core.errors import LearnerError
-from flexirob_core.learning.base import FitResult, ProgressCallback, configure, register_learner, validate_dataset
+from flexirob_core.learning.base import configure, register_learner
 from flexirob_core.learning.online import OnlineLearner, as_vector
 
 
@@ -355,22 +355,21 @@ class IssgprLearner(OnlineLearner):
             if len(self._fit_x) >= self.config.fit_samples:
                 self._refit()
 
-    def fit(self, x: np.ndarray, q: np.ndarray, progress: ProgressCallback | None = None) -> FitResult:
+    def _prepare_batch(self, x: np.ndarray, q: np.ndarray) -> None:
         """Batch fit: with ``length_scale`` None and at least ``fit_samples`` samples, ℓ is fitted
-        first on ``fit_samples`` samples spread evenly over the whole batch, then every sample
-        is streamed in. (Streaming alone would fit ℓ on the first ``fit_samples``: a taught
-        session lists its areas one after another, so that is one area, whose few centimetres
-        say nothing about the length scale across the gap to the next one — a short ℓ there and
-        the posterior falls back to its zero mean, q = 0, between the areas.)"""
-        x, q = validate_dataset(x, q, n_in=self.n_in or np.shape(x)[-1], n_out=self.n_out or np.shape(q)[-1])
+        first on ``fit_samples`` samples spread evenly over the whole batch, and the batch's mean
+        is the prior mean; then fit streams every sample in. (Streaming alone would fit ℓ on the
+        first ``fit_samples``: a taught session lists its areas one after another, so that is one
+        area, whose few centimetres say nothing about the length scale across the gap to the next
+        one — a short ℓ there and the posterior falls back to its mean between the areas, which
+        must then be a taught posture, not q = 0.)"""
         n = len(x)
-        if self.config.length_scale is None and self.fitted is None and self._n == 0 and n >= self.config.fit_samples:
+        if self.config.length_scale is None and self.fitted is None and n >= self.config.fit_samples:
             if self.n_in is None:
                 self._draw_features(x.shape[1])
             pick = np.unique(np.linspace(0, n - 1, self.config.fit_samples).round().astype(int))
             self.y_mean = q.mean(axis=0)
             self._set_length_scales(x[pick], q[pick] - self.y_mean)
-        return super().fit(x, q, progress)
 
     def _centred(self, y: np.ndarray) -> np.ndarray:
         """y − μ (the GP models the deviation from its prior mean)."""

@@ -83,8 +83,15 @@ class OnlineLearner(Learner):
             raise LearnerError(f"{self.name}: predict before any update")
         return self.predict_with_jacobian(np.asarray(x, float))[0]
 
+    def _prepare_batch(self, x: np.ndarray, q: np.ndarray) -> None:
+        """Before a batch :meth:`fit` streams the (validated) dataset into an empty learner: take
+        what streaming alone would guess from the first samples from the whole dataset instead
+        (XCSF its input range, ISSGPR its length scales and prior mean). Default: nothing."""
+
     def fit(self, x: np.ndarray, q: np.ndarray, progress: ProgressCallback | None = None) -> FitResult:
         x, q = validate_dataset(x, q, n_in=self.n_in or np.shape(x)[-1], n_out=self.n_out or np.shape(q)[-1])
+        if self.n_updates == 0:
+            self._prepare_batch(x, q)
         t0 = time.perf_counter()
         scale = np.var(q, axis=0).sum() or 1.0
         mse_rad = float("nan")

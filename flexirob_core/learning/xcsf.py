@@ -60,7 +60,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from flexirob_core.errors import LearnerError
-from flexirob_core.learning.base import FitResult, ProgressCallback, configure, register_learner
+from flexirob_core.learning.base import configure, register_learner
 from flexirob_core.learning.online import OnlineLearner, as_vector
 
 if TYPE_CHECKING:
@@ -178,13 +178,10 @@ class XcsfLearner(OnlineLearner):
         if self.n_in is not None and self.n_out is not None:
             self._build()
 
-    def fit(self, x: np.ndarray, q: np.ndarray, progress: ProgressCallback | None = None) -> FitResult:
-        """Rule 3: an empty learner without a range takes it from the whole dataset, then streams it."""
-        if self._n == 0 and self.x_range is None:
-            xa = np.asarray(x, float)
-            if xa.ndim == 2 and len(xa) and np.all(np.isfinite(xa)):  # else super().fit names the fault
-                self.x_range = self._range_from_data(xa)
-        return super().fit(x, q, progress)
+    def _prepare_batch(self, x: np.ndarray, q: np.ndarray) -> None:
+        """Rule 3: an empty learner without a range takes it from the whole dataset (then fit streams it)."""
+        if self.x_range is None:
+            self.x_range = self._range_from_data(x)
 
     def _dims(self) -> tuple[int, int]:
         """(n_in, n_out), known from the config or the first update."""
