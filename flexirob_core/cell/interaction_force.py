@@ -11,6 +11,7 @@ N·s/m, f_max in N. The cap keeps a wild mouse from flinging the arm.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +32,12 @@ class HandlePoint:
 
     frame: str
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @classmethod
+    def at(cls, frame: str, offset: np.ndarray | Sequence[float]) -> HandlePoint:
+        """A handle at ``offset`` (any 3-vector, m) in ``frame``, stored as three plain floats."""
+        o = np.asarray(offset, float).reshape(3)
+        return cls(frame, (float(o[0]), float(o[1]), float(o[2])))
 
     def position(self, robot: RobotModel, q: np.ndarray) -> np.ndarray:
         robot.forward(q)

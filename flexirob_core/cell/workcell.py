@@ -103,9 +103,7 @@ class WorkCell:
             on_area_end=self._area_end,
         )
         self.handles: dict[str, Handle] = {
-            "hand": Handle(
-                HandlePoint(self.robot.spec.ee_frame, tuple(self.robot.tool_offset)), self.robot.spec.ee_frame
-            ),
+            "hand": Handle(HandlePoint.at(self.robot.spec.ee_frame, self.robot.tool_offset), self.robot.spec.ee_frame),
             "elbow": Handle(HandlePoint(self.robot.spec.elbow_frame), self.robot.spec.elbow_frame),
             # The wrist (A6 centre): the virtual tutor steadies it, as a person holding the
             # robot's hand also sets which way the hand points.
@@ -202,7 +200,7 @@ class WorkCell:
                 f"the grab point is {np.linalg.norm(offset):.2f} m from {link}'s origin; "
                 f"a point on the link is within {MAX_GRAB_OFFSET_M} m"
             )
-        self.handles[GRAB] = Handle(HandlePoint(link, (float(offset[0]), float(offset[1]), float(offset[2]))), link)
+        self.handles[GRAB] = Handle(HandlePoint.at(link, offset), link)
         return offset
 
     def release_all(self) -> None:
