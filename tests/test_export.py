@@ -136,11 +136,30 @@ def test_version_1_session_exports_without_a_stream_and_says_so(recorded, tmp_pa
     assert (tmp_path / "samples.csv").is_file() and (tmp_path / "events.csv").is_file()
 
 
+def test_csv_export_creates_its_folder_and_parents(recorded, tmp_path, capsys):
+    path = save_session(recorded[0], tmp_path / "s.flexirob")
+    out = tmp_path / "new" / "deeper" / "csv"
+    assert not out.parent.exists()
+    assert main(["export", str(path), "--to", "csv", "--out", str(out)]) == 0
+    with open(out / "samples.csv", newline="") as f:
+        assert len(list(csv.reader(f))) - 1 == recorded[0].sample_count
+    assert (out / "events.csv").is_file()
+    # A session that fails to load leaves no folder behind.
+    assert main(["export", str(tmp_path / "nope.flexirob"), "--to", "csv", "--out", str(tmp_path / "never")]) == 1
+    assert "no such session file" in capsys.readouterr().err
+    assert not (tmp_path / "never").exists()
+
+
 def test_export_cli_refuses_bad_arguments_plainly(recorded, tmp_path, capsys):
     path = save_session(recorded[0], tmp_path / "s.flexirob")
     assert main(["export", str(path), "--to", "bag", "--out", str(tmp_path / "x")]) == 1
     assert "--to must be one of mcap, csv" in capsys.readouterr().err
-    assert main(["export", str(path), "--to", "csv", "--out", str(tmp_path / "missing")]) == 1
-    assert "no such folder" in capsys.readouterr().err
+    a_file = tmp_path / "a_file"
+    a_file.write_text("not a folder")
+    assert main(["export", str(path), "--to", "csv", "--out", str(a_file)]) == 1
+    assert f"--out {a_file}: is a file, not a folder" in capsys.readouterr().err
+    assert main(["export", str(path), "--to", "csv", "--out", str(a_file / "sub")]) == 1
+    assert f"--out {a_file / 'sub'}: the folder cannot be created" in capsys.readouterr().err
+    assert a_file.read_text() == "not a folder"
     assert main(["export", str(tmp_path / "nope.flexirob"), "--out", str(tmp_path / "a.mcap")]) == 1
     assert "no such session file" in capsys.readouterr().err

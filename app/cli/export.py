@@ -21,8 +21,8 @@ def run(args) -> int:
         raise ArgumentValueError("--out is required (FILE.mcap for --to mcap, a folder for --to csv)")
     if args.to == "csv":
         out = Path(args.out)
-        if not out.is_dir():
-            raise ArgumentValueError(f"--out {out}: no such folder (for --to csv, --out names a folder)")
+        if out.exists() and not out.is_dir():
+            raise ArgumentValueError(f"--out {out}: is a file, not a folder (for --to csv, --out names a folder)")
     else:
         out = check_output_path(args.out, "--out")
     session = load_session(args.session)
@@ -35,6 +35,7 @@ def run(args) -> int:
     if args.to == "csv":
         from flexirob_core.persistence.export_csv import export_csv
 
+        _make_folder(out)  # after the session loaded: a bad session leaves no empty folder behind
         report = export_csv(session, out)
         print(f"{report.samples} samples → {report.samples_path}, {report.events} events → {report.events_path}")
         return 0
@@ -48,9 +49,19 @@ def run(args) -> int:
     return 0
 
 
+def _make_folder(out: Path) -> None:
+    """Create the CSV folder ``out`` and its parents (nothing if it exists); one line if it cannot be."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise ArgumentValueError(f"--out {out}: is a file, not a folder (for --to csv, --out names a folder)") from None
+    except OSError as exc:
+        raise ArgumentValueError(f"--out {out}: the folder cannot be created ({exc.strerror or exc})") from None
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("export", help="export a session to MCAP (Foxglove, Rerun) or CSV")
     p.add_argument("session", help="SESSION file (.flexirob)")
     p.add_argument("--to", default="mcap", help="mcap (default) or csv")
-    p.add_argument("--out", default=None, help="FILE.mcap for mcap; an existing folder for csv")
+    p.add_argument("--out", default=None, help="FILE.mcap for mcap; a folder for csv (created if missing)")
     p.set_defaults(func=run)
