@@ -51,7 +51,7 @@ class LiveStream:
         self.skipped = 0  # polls skipped because a copy held the recorder
 
     def restart(self, cell: object, keep: bool = False, base: StateStream | None = None) -> None:
-        """Record ``cell`` from now on (the work cell was replaced: its clock starts again at 0).
+        """Record ``cell`` from now on (the work cell was replaced; its clock goes on from the old one's).
 
         ``keep``: the recording so far goes on (a reset); else ``base`` (a loaded session's
         stream, or None) is what comes before. Polls of any other cell are ignored from now on
@@ -201,9 +201,17 @@ class Replay:
         """The first event time after ``t`` (``direction`` > 0) or before it (< 0), or None.
 
         Times within 1 ms of ``t`` count as ``t`` itself, so repeated jumps move on."""
-        ts = self.event_times()
-        later = ts[ts > t + 1e-3] if direction > 0 else ts[ts < t - 1e-3][::-1]
-        return float(later[0]) if len(later) else None
+        e = self.event_after(t, direction)
+        return None if e is None else float(e.t)
+
+    def event_after(self, t: float, direction: int) -> Event | None:
+        """The first event after ``t`` (``direction`` > 0) or before it (< 0), or None (see :meth:`next_event`)."""
+        inside = [e for e in self.stream.events if self.t_start <= e.t <= self.t_end]
+        if direction > 0:
+            later = [e for e in inside if e.t > t + 1e-3]
+            return min(later, key=lambda e: e.t) if later else None
+        earlier = [e for e in inside if e.t < t - 1e-3]
+        return max(earlier, key=lambda e: e.t) if earlier else None
 
     def frame(self, t: float) -> ReplayFrame:
         """The recording at ``t`` (clamped to it)."""

@@ -45,6 +45,15 @@ OBSTACLE_COLOR = (120, 120, 130)
 RED = (230, 40, 40)
 SHADOW_COLOR = (90, 90, 100)
 AREA_OPACITY, AREA_OPACITY_HOT = 0.18, 0.38  # a training box; the one the hand is in
+REACH_COLOR = (243, 156, 18)  # the dashed line from the hand into the nearest box
+
+
+def _label_above(obstacle) -> tuple[float, float, float]:
+    """A point just above an obstacle's top (m): where its name is written."""
+    p = np.asarray(obstacle.position, float)
+    size = obstacle.size
+    half = size[2] / 2 if obstacle.shape == "box" else (size[1] / 2 if obstacle.shape == "cylinder" else size[0])
+    return (float(p[0]), float(p[1]), float(p[2] + half + 0.03))
 
 
 def _obstacle_node(server: viser.ViserServer, name: str, obstacle, color, opacity=None):
@@ -147,6 +156,14 @@ class SceneView:
             thickness=1.5,
             thickness_units="screen",
         )
+        self.reach_line = server.scene.add_line_segments(
+            "/depth/reach_line",
+            np.zeros((1, 2, 3), np.float32),
+            colors=REACH_COLOR,
+            thickness=3.0,
+            thickness_units="screen",
+            visible=False,
+        )
         self.shadows = {
             n: server.scene.add_cylinder(
                 f"/depth/shadow_{n}",
@@ -191,11 +208,14 @@ class SceneView:
             node.remove()
         self._obstacle_nodes, self._obstacle_red = {}, {}
         self._base_colors = {o.name: ((190, 170, 140) if o is s.table else OBSTACLE_COLOR) for o in s.collision_objects}
+        server.scene.remove_by_name("/scene/obstacle_labels")
         for o in s.collision_objects:
             self._obstacle_nodes[o.name] = _obstacle_node(
                 server, f"/scene/obstacles/{o.name}", o, self._base_colors[o.name]
             )
             self._obstacle_red[o.name] = False
+            if o is not s.table:  # named as the messages name them ("the elbow touches the post")
+                server.scene.add_label(f"/scene/obstacle_labels/{o.name}", o.name, position=_label_above(o))
         server.scene.remove_by_name("/scene/areas")
         self._area_nodes, self._area_labels, self._hot = {}, {}, None
         for i, (name, a) in enumerate(s.training_areas.items()):
@@ -208,8 +228,20 @@ class SceneView:
                 cast_shadow=False,
                 receive_shadow=False,
             )
+            # Under the box: the hand's label sits above the hand, which is in a box while teaching.
             self._area_labels[name] = server.scene.add_label(
-                f"/scene/areas/{name}/label", f"{name} area", position=(0, 0, a.size[2] / 2 + 0.03)
+                f"/scene/areas/{name}/label", f"{name} area", position=(0, 0, -a.size[2] / 2 - 0.03)
+            )
+            # The box's footprint on the table: with the hand's shadow it shows depth at a glance.
+            lo, hi = a.min, a.max
+            foot = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+            ring = np.column_stack([foot, np.full(4, 0.002)])
+            server.scene.add_line_segments(
+                f"/scene/areas/{name}_footprint",
+                np.stack([ring, np.roll(ring, -1, axis=0)], axis=1).astype(np.float32),
+                colors=AREA_COLORS[i % len(AREA_COLORS)],
+                thickness=2.0,
+                thickness_units="screen",
             )
         ia = s.interpolation
         server.scene.add_box(
@@ -318,6 +350,7 @@ class SceneView:
             if sent_q or self._shadow_q is None:
                 self._draw_depth(snap)
             self._draw_hot_area(snap)
+            self._draw_reach(snap)
             for name in self.force_names:
                 p = snap.handles[name]
                 f = snap.forces[name]
@@ -347,6 +380,21 @@ class SceneView:
         self.drop_lines.points = segs
         for n, p in zip(self.handle_names, pts, strict=True):
             self.shadows[n].position = (float(p[0]), float(p[1]), 0.001)
+
+    def _draw_reach(self, snap: Snapshot) -> None:
+        """The depth cue of the box the hand is nearest: a dashed line from the hand to the box's
+        nearest point (the way in), hidden once the hand is inside."""
+        fb = snap.feedback
+        if fb is None or fb.inside:
+            if self.reach_line.visible:
+                self.reach_line.visible = False
+            return
+        hand = snap.handles["hand"]
+        end = hand + np.asarray(fb.to_box, float)
+        n = max(2, min(24, int(np.linalg.norm(end - hand) / 0.02)))  # dashes of ≈ 1 cm
+        pts = hand + np.linspace(0.0, 1.0, 2 * n)[:, None] * (end - hand)
+        self.reach_line.points = pts.reshape(n, 2, 3).astype(np.float32)
+        self.reach_line.visible = True
 
     def _draw_hot_area(self, snap: Snapshot) -> None:
         """Highlight the training box the hand is in, its label saying the constraint and ✓/✗."""

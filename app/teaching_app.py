@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from flexirob_core.cell.guided_pull import GuidedPull
 from flexirob_core.cell.posture import (
     collision_free_start,
     constraint_satisfied,
@@ -56,7 +57,7 @@ from flexirob_core.persistence.journal import EVENTS_KEPT, SessionJournal
 from flexirob_core.persistence.session import Session
 from flexirob_core.persistence.stream import StateStream
 from flexirob_core.teaching.events import Event
-from flexirob_core.teaching.interaction_controller import CommandRefused, Mode
+from flexirob_core.teaching.interaction_controller import CommandRefused, InteractionThresholds, Mode
 from flexirob_core.teaching.recorder import AreaRecord, Recorder
 
 from .drag_trace import DragTrace
@@ -76,6 +77,7 @@ from .status import (
     TrajectoryStatus,
     TrajectoryView,
 )
+from .wording import link_words, way_words
 
 __all__ = [
     "AUTOSAVE_NAME",
@@ -99,6 +101,15 @@ PULL_HANDLES = ("hand", "elbow", "wrist")  # the points a slider's pull acts on
 GRAB_LINKS = tuple(f"lwr_link_{k}" for k in range(1, 8))
 NOT_OWNER = "not-owner"  # the recording block of a tab that is not the one teaching
 OUTSIDE_BOXES = "outside-boxes"  # the recording block while the hand is in no training box
+CONTACT = "contact"  # the recording block while the arm touches (or nearly touches) an obstacle
+CONTACT_MARGIN_M = 0.005  # m: recording does not start with a link nearer than this to an obstacle
+SHAPE_POSTURE = "shape-posture"  # the recording block after *Bring the hand* left the posture ✗
+BRING_SPEED = 0.2  # m/s: peak speed of *Bring the hand*'s target
+SETTLE_S = 3.0  # s (simulated): at most this long a let-go handle's spring holds where the pointer left it
+SETTLE_TOLERANCE_M = 0.005  # m: ... or until the point is this near it and the arm still
+#: The browser knows when a person holds the arm (a handle's mouse button is down), so a drag
+#: switches to gravity compensation however small its spring force (docs/teaching.md).
+BROWSER_THRESHOLDS = InteractionThresholds(hold_switches=True)
 
 
 def _check_speed(speed: float) -> float:
@@ -142,11 +153,15 @@ class TeachingApp:
         self._drag_owner: int | None = None
         self._dragging: set[str] = set()
         self._teacher: int | None = None  # the tab that teaches (its moves record); None: the next to drag
-        self._pull: _Pull | None = None  # a slider's spring pull on the arm (joint or swivel slider)
+        self._pull: _Pull | None = None  # a spring pull on the arm (a slider, or *Bring the hand*)
+        self._touch_q: np.ndarray | None = None  # the posture the contact gate's reason was computed at
+        #: The teaching tab's camera direction (world; None: the start view): direction words face it.
+        self.view_forward: np.ndarray | None = None
         self._undo: AreaRecord | None = None  # the last discarded finished area (Undo brings it back)
         self._previous: tuple[Path, str] | None = None  # the session kept at the last scene switch, its scene
         self._quality: dict[int, AreaQuality] = {}  # per finished area (by id): its teaching quality
-        self._open_check: list[Any] = [None, 0, 0]  # open area: name, samples checked, meeting the constraint
+        # The open area: (name, start time), samples checked, samples meeting the constraint.
+        self._open_check: list[Any] = [None, 0, 0]
         self._busy: str | None = None  # a scene operation in progress: drags are refused
         self.trace = DragTrace()  # where a drag's time goes (status "drag_trace", the benchmark)
         self._scene_id = 0  # +1 whenever the work cell is replaced
@@ -237,6 +252,8 @@ class TeachingApp:
                 f"{r.error_max_mm:.1f} mm max; {'collided: ' + pairs if r.collided else 'no collision'}"
             )
             self._current, self._executor = None, None
+        if self._pull is not None and self._pull.guide is not None:
+            self._guide_step(cell, self._pull)
         if self._pull is not None and cell.t >= self._pull.until:
             self._end_pull()
         if cell.mode is Mode.IMPEDANCE:
@@ -259,17 +276,117 @@ class TeachingApp:
                     OUTSIDE_BOXES,
                     f"the hand is outside every area's box — move it into the {' or '.join(boxes)} box to record",
                 )
+            self._gate_contact(cell)
         key = self._content_key()
         if key != self._saved_key:  # an area finished or an event happened: save it soon
             self._saved_key = key
             self._saver.request()
 
+    def _gate_contact(self, cell: WorkCell) -> None:
+        """Under the lock, in gravity compensation: recording never starts with the arm touching
+        (or within CONTACT_MARGIN_M of) an obstacle — in impedance mode the arm would spring back
+        into the contact, and every sample would be flagged. The block says what touches what
+        and which way to move; the exact query runs only once the arm is let go and slow."""
+        ic, rep = cell.interaction, cell.collision
+        if not (rep.in_collision or rep.min_distance < CONTACT_MARGIN_M):
+            ic.unblock_recording(CONTACT)
+            self._touch_q = None
+            return
+        q = cell.state.q
+        if ic.held or float(np.linalg.norm(cell.state.dq)) > 2 * ic.th.still_speed:
+            pair = rep.closest_pair or (rep.pairs[0] if rep.pairs else None)
+            what = (
+                "the arm touches an obstacle" if pair is None else f"{self._link_words(pair[0])} touches the {pair[1]}"
+            )
+            ic.block_recording(CONTACT, f"{what} — move it clear before letting go")
+            return
+        if self._touch_q is not None and float(np.max(np.abs(q - self._touch_q))) < 0.005:
+            return  # the arm has not moved: the reason stands
+        self._touch_q = q.copy()
+        touches = cell.monitor.touches(q, CONTACT_MARGIN_M)
+        if not touches:
+            ic.unblock_recording(CONTACT)
+            return
+        t = touches[0]
+        part = self._link_words(t.link)
+        how = "touches" if t.distance <= 0.0 else f"is {1000 * t.distance:.0f} mm from"
+        ic.block_recording(
+            CONTACT,
+            f"{part} {how} the {t.obstacle} — move {part.removeprefix('the ')} {way_words(t.away, self.view_forward)} "
+            "(away from it) before recording",
+        )
+
+    def _link_words(self, link: str) -> str:
+        spec = self._live_cell().robot.spec
+        return link_words(link, spec.elbow_frame, spec.wrist_frame, spec.ee_frame, self._live_cell().robot.link_names)
+
+    def _guide_step(self, cell: WorkCell, pull: _Pull) -> None:
+        """Under the lock: move a guided pull's target on; end it once the point is there and the arm still."""
+        guide = pull.guide
+        assert guide is not None
+        still = float(np.linalg.norm(cell.state.dq)) < cell.interaction.th.still_speed
+        point = cell.handle_position(pull.handle)
+        if guide.arrived(cell.t, point, still) or guide.timed_out(cell.t):
+            arrived = not guide.timed_out(cell.t) or float(np.linalg.norm(point - guide.goal)) <= guide.tolerance
+            self._end_pull()
+            if pull.area is not None:
+                self._after_bring(cell, pull, arrived)
+            return
+        target = guide.target(cell.t)
+        pull.targets[pull.handle] = target
+        cell.set_handle(pull.handle, target)
+
+    def _after_bring(self, cell: WorkCell, pull: _Pull, arrived: bool) -> None:
+        """Under the lock: a guided pull ended. If the posture is not yet the area's, hold the arm
+        there (no recording) until the person shapes it — the next move lifts the block."""
+        area = pull.area or ""
+        if not arrived:
+            self.say(
+                f"the hand could not get into the {area} box (something is in the way): drag it the rest of the way"
+            )
+            return
+        check = posture_check(cell.robot, self._live_scene(), cell.state.q)
+        if check.inside and not check.satisfied:
+            cell.interaction.block_recording(
+                SHAPE_POSTURE,
+                f"the hand is in the {area} box; now shape the posture ({check.constraint}: "
+                f"{'; '.join(check.problems)}) — drag the elbow or use the *Elbow swivel* slider, then let go",
+            )
+        self.say(f"the hand is in the {area} box")
+
+    def face_view(self, forward: np.ndarray | list[float] | None) -> None:
+        """Word directions ("toward you", "left") as seen along ``forward`` (the teaching tab's
+        camera direction, world; None: the start view)."""
+        f = None if forward is None else np.asarray(forward, float).reshape(3)
+        self.view_forward = f if f is not None and np.all(np.isfinite(f)) else None
+
+    def bring_hand(self, client_id: int, area: str) -> str:
+        """*Bring the hand to an area*: pull the hand into the centre of training area ``area``'s
+        box through its capped spring (a :class:`GuidedPull`; nothing sets a joint). It ends
+        once the hand is there and the arm still, and stops as soon as the person drags."""
+        with self._lock:
+            cell = self._live_cell()
+            boxes = self._live_scene().training_areas
+            if area not in boxes:
+                raise AppError(
+                    f"there is no area {str(area)[:60]!r} in scene {self.scene_name} (areas: {', '.join(boxes)})"
+                )
+            if cell.mode in (Mode.IMPEDANCE, Mode.EXECUTING):
+                raise AppError(cell.interaction.refusal("moving the hand") or "not possible now")
+            hand = cell.handle_position("hand")
+            guide = GuidedPull(hand, boxes[area].center, cell.t, speed=BRING_SPEED)
+            self._start_pull(client_id, {"hand": hand}, None)
+            assert self._pull is not None
+            self._pull.guide, self._pull.area = guide, area
+            self._pull.until = cell.t + guide.timeout
+        return f"bringing the hand into the {area} box"
+
     def _check_open_samples(self, cell: WorkCell) -> None:
         """Under the lock: count the open area's new samples that meet its constraint (for the page)."""
         rec = cell.recorder
         name = rec.current_name
-        if self._open_check[0] != name:
-            self._open_check = [name, 0, 0]
+        if self._open_check[0] != rec.current_key:  # a new recording (a discarded one's name may come back)
+            self._open_check = [rec.current_key, 0, 0]
         new = rec.open_samples(self._open_check[1])
         if not new:
             return
@@ -342,7 +459,17 @@ class TeachingApp:
             session.created = created
         journal = self.store.open_journal(session)
         recorder = Recorder(journal=journal, areas=list(areas), events=list(kept_events))
-        cell = WorkCell(scene, q0=self._start_q(scene), recorder=recorder, on_event=recorder.log_event)
+        # One clock per session: it goes on across Reset robot, scene switches and loads, so
+        # sample times, events, replay and exports keep increasing.
+        t0 = _clock_after(self._cell, areas, events, stream)
+        cell = WorkCell(
+            scene,
+            q0=self._start_q(scene),
+            recorder=recorder,
+            on_event=recorder.log_event,
+            t0=t0,
+            thresholds=BROWSER_THRESHOLDS,
+        )
         self.drawing.bind(scene)  # drawing pad: a new scene resets the offsets
         planes = self.drawing.display_planes()
         with self._lock:
@@ -657,13 +784,14 @@ class TeachingApp:
         if self._teacher is None:
             self._teacher = client_id  # the first tab to move the robot teaches
         ic = self._live_cell().interaction
+        ic.unblock_recording(SHAPE_POSTURE)  # a person moves the arm: it is theirs to shape
         if client_id == self._teacher:
             ic.unblock_recording(NOT_OWNER)
         else:
             ic.block_recording(
                 NOT_OWNER,
-                f"this tab is watching — tab {self._teacher} teaches, so moves from here are not recorded "
-                "(press “Teach from this tab” to take over)",
+                f"the arm was moved from a watching tab (tab {client_id}); only tab {self._teacher}'s moves are "
+                "recorded (press “Teach from this tab” in the tab that should teach)",
             )
 
     def take_over(self, client_id: int) -> str:
@@ -757,13 +885,24 @@ class TeachingApp:
             return True
 
     def drag_end(self, client_id: int, handle: str) -> None:
+        """Let go of ``handle``. A hand lets go gently: the spring holds the point where the
+        pointer left it until the arm is still there (at most SETTLE_S), so the arm does not
+        coast on in gravity compensation and a 2 cm drag moves it about 2 cm."""
         with self._lock:
             if self._drag_owner != client_id:
                 return
-            self._live_cell().set_handle(handle, None)
+            cell = self._live_cell()
+            target = cell.handles[handle].target
+            cell.set_handle(handle, None)
             self._dragging.discard(handle)
             if not self._dragging:
                 self._drag_owner = None
+            settle = not self._dragging and self._pull is None and cell.mode is Mode.GRAVITY_COMPENSATION
+            if target is not None and settle:
+                settle = GuidedPull(target, target, cell.t, timeout=SETTLE_S, tolerance=SETTLE_TOLERANCE_M)
+                self._start_pull(client_id, {handle: target}, None)
+                assert self._pull is not None
+                self._pull.guide, self._pull.handle, self._pull.until = settle, handle, cell.t + SETTLE_S
 
     def client_left(self, client_id: int) -> None:
         with self._lock:
@@ -868,7 +1007,7 @@ class TeachingApp:
                 if rec.current_name is None:
                     raise AppError("no area is being recorded: there is nothing to finish")
                 n, (out, col) = rec.sample_count, rec.open_flag_counts
-                ok = self._open_check[2] if self._open_check[0] == rec.current_name else 0
+                ok = self._open_check[2] if self._open_check[0] == rec.current_key else 0
                 label = rec.current_name
             else:
                 area = next((a for a in rec.areas if a.name == name), None)
@@ -970,8 +1109,12 @@ class TeachingApp:
             self._learner, self._model = w.learner, model
             r = w.result
             t.state, t.mse, t.mse_rad, t.epoch = "done", r.mse, r.mse_rad, r.epochs
+            met = "the stopping criterion was met" if r.converged else "it stopped at the epoch limit"
+            if r.converged and r.epochs == 1:
+                met = "the stopping criterion was met after the first pass over the data"
+            epochs = f"{r.epochs} epoch" if r.epochs == 1 else f"{r.epochs} epochs"
             t.message = (
-                f"trained: {r.epochs} epochs, MSE {r.mse:.3f} (normalised), {r.mse_rad:.4f} rad², {r.seconds:.1f} s"
+                f"trained in {epochs} ({met}): MSE {r.mse:.3f} (normalised), {r.mse_rad:.4f} rad², {r.seconds:.1f} s"
             )
             cell.interaction.training_done("training finished")
         else:
@@ -1256,7 +1399,7 @@ class TeachingApp:
         rec, ic = cell.recorder, cell.interaction
         check = posture_check(cell.robot, scene, cell.state.q)
         out, col = rec.open_flag_counts
-        checked = self._open_check if self._open_check[0] == rec.current_name else [None, 0, 0]
+        checked = self._open_check if self._open_check[0] == rec.current_key else [None, 0, 0]
         return {
             "area": check.area,  # the area whose box holds the hand, else the nearest
             "inside": check.inside,
@@ -1273,7 +1416,11 @@ class TeachingApp:
             "undo": self.undo_available,
             "teacher": self._teacher,
             "swivel": elbow_swivel(cell.robot, cell.state.q),
+            "to_box": list(check.to_box),  # m, world: the shortest move that brings the hand into the box
+            "to_centre": list(check.to_centre),  # m, world: from the hand to the box's centre
             "scene_areas": list(scene.training_areas),
+            "scene_description": scene.description,
+            "scene_obstacles": [o.name for o in scene.obstacles],
             "scene_constraints": {
                 n: constraint_words(a.constraint) for n, a in scene.training_areas.items() if a.constraint
             },
@@ -1315,13 +1462,16 @@ class TeachingApp:
 
 @dataclasses.dataclass
 class _Pull:
-    """A slider's spring pull: who pulls, toward which posture (None: a swivel), the handle targets (m),
-    and the simulated time it ends."""
+    """A spring pull (a slider, or *Bring the hand*): who pulls, toward which posture (None: a
+    swivel or a guided pull), the handle targets (m), and the simulated time it ends at the latest."""
 
     client: int
     q_des: np.ndarray | None
     targets: dict[str, np.ndarray]
     until: float
+    guide: GuidedPull | None = None  # a guided pull: *Bring the hand*, or a let-go settling
+    area: str | None = None  # *Bring the hand*: into this area's box (None: a let-go settling)
+    handle: str = "hand"  # the handle a guided pull moves
 
 
 @dataclasses.dataclass(frozen=True)
@@ -1347,6 +1497,25 @@ class AreaQuality:
             "inside_pct": 100.0 * self.inside / n,
             "trained_on": int(np.count_nonzero(self.area.clean)),
         }
+
+
+def _clock_after(
+    cell: WorkCell | None,
+    areas: list[AreaRecord] | tuple[AreaRecord, ...],
+    events: list[Event] | tuple[Event, ...],
+    stream: StateStream | None,
+) -> float:
+    """The simulated time (s) a new work cell's clock starts at: just after the old cell's time
+    and every time the data it takes over holds (samples, events, the state stream)."""
+    t = 0.0 if cell is None else float(cell.t)
+    for a in areas:
+        if len(a):
+            t = max(t, float(np.max(a.t)))
+    if events:
+        t = max(t, max(float(e.t) for e in events))
+    if stream is not None and len(stream):
+        t = max(t, float(stream.t_end))
+    return t + CHUNK_MS / 1000.0 if t > 0.0 else 0.0
 
 
 def _exported(worker: TrainingWorker) -> tuple[dict, dict[str, np.ndarray]] | None:

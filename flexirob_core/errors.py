@@ -59,6 +59,10 @@ class CommandRefused(FlexirobError):
     """An explicit command does not apply in the current mode (the message says why)."""
 
 
+class GuidedPullError(FlexirobError):
+    """A guided pull (cell/guided_pull.py) with a non-finite point or a speed or time out of range."""
+
+
 class TutorError(FlexirobError):
     """The tutor could not get the robot into the wanted mode or posture."""
 

@@ -124,3 +124,7 @@ SESSION_KEEP_EVENTS = 10_000
 # --- strokes (the tablet's drawn paths; enforced by the HTTP side) -------------------------------
 #: Points of one drawn stroke, before and after resampling.
 STROKE_MAX_POINTS = 10_000
+
+# --- the simulated clock (robot/backend.py) ------------------------------------------------------
+#: Latest simulated time a backend starts at, s (a session's clock goes on across resets; ≈ 115 days).
+SIM_MAX_START_S = 1e7

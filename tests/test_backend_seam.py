@@ -107,7 +107,7 @@ def test_handles_need_a_simulated_backend(lwr):
 
 
 def test_backend_with_q0_is_refused(lwr):
-    with pytest.raises(BackendError, match="q0 and realtime belong to the backend"):
+    with pytest.raises(BackendError, match="q0, realtime and t0 belong to the backend"):
         WorkCell(robot=lwr, backend=KinematicBackend(lwr), q0=lwr.home)
 
 

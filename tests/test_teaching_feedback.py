@@ -86,7 +86,12 @@ def test_held_handle_records_nothing_and_a_watching_tab_never_starts_an_area(app
     app.drag_to(2, "hand", app.handle_position("hand") + [0.0, -0.06, 0.0])
     wait(app, lambda s: s["mode"] == "gravity_compensation", 20, "gravity compensation")
     app.drag_end(2, "hand")
-    wait(app, lambda s: "tab 1 teaches" in (s["teaching"]["why_not_recording"] or ""), 10, "the watching-tab reason")
+    wait(
+        app,
+        lambda s: "only tab 1's moves are recorded" in (s["teaching"]["why_not_recording"] or ""),
+        10,
+        "the watching-tab reason",
+    )
     wait(app, lambda s: s["mode"] == "holding", 30, "holding again, nothing recorded")
     sim_wait(app, 1.0)
     assert app.status()["recording_area"] is None

@@ -26,6 +26,7 @@ from viser.extras import ViserUrdf
 
 from flexirob_core.errors import FlexirobError
 from flexirob_core.robot.model import LWR_SPEC
+from flexirob_core.teaching.events import Event
 
 from ..replay import Replay, ReplayFrame
 from ..status import StatusJSON
@@ -40,6 +41,13 @@ PLAY_HZ = 20.0  # frames a second while playing
 FORCE_M_PER_N = 0.005  # a force arrow is 5 mm per N (as in the MCAP export)
 ARM_COLOR = (0.85, 0.15, 0.85, 0.55)  # translucent magenta: clearly not the live arm
 SAMPLE_COLOR = (243, 156, 18)
+
+
+def event_words(e: Event) -> str:
+    """An event in a few words: the mode it switched to, or what happened."""
+    if e.kind == "mode":
+        return str(e.to_mode).replace("_", " ")
+    return str(e.kind).replace("_", " ")
 
 
 def _segments(points: np.ndarray) -> np.ndarray:
@@ -123,6 +131,7 @@ class ReplayPanel:
         for h in (self.time, self.goto, self.play):
             h.disabled = True
         self.play.label = "▶ Play"
+        self.jump.options = ("◀ previous", "next ▶")  # type: ignore[misc]
         self.enter.visible, self.leave.visible = True, False
         self.info.content = "Replay what was recorded: the arm, forces, samples and paths."
 
@@ -146,6 +155,16 @@ class ReplayPanel:
         t = replay.next_event(float(self.time.value), direction)
         if t is not None:
             self._set_time(t)
+
+    def _name_events(self, replay: Replay, t: float) -> None:
+        """The event buttons name the event they jump to ("◀ 12.3 s gravity compensation")."""
+        prev, nxt = replay.event_after(t, -1), replay.event_after(t, 1)
+        options = (
+            "◀ previous: none" if prev is None else f"◀ {prev.t:.1f} s {event_words(prev)}",
+            "next ▶: none" if nxt is None else f"{nxt.t:.1f} s {event_words(nxt)} ▶",
+        )
+        if tuple(self.jump.options) != options:
+            self.jump.options = options  # type: ignore[misc]
 
     def _toggle_play(self) -> None:
         if self._playing.is_set():
@@ -182,6 +201,7 @@ class ReplayPanel:
         with self._draw_lock:
             frame = replay.frame(t)
             self._draw(frame)
+            self._name_events(replay, frame.t)
         return frame
 
     def _draw(self, f: ReplayFrame) -> None:

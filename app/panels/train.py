@@ -49,6 +49,8 @@ class TrainPanel:
         running = t["state"] == "running"
         self.cancel.disabled = not running
         self.start.disabled = running
+        if self.progress.animated != running:  # something moves while the first epoch runs
+            self.progress.animated = running
         # The plot carries the whole history: at most PLOT_EVERY_S while training runs.
         key = (t["epoch"], t["state"])
         if key != self._n and (not running or time.monotonic() - self._plot_t >= PLOT_EVERY_S):
@@ -57,7 +59,7 @@ class TrainPanel:
             self._plot_t = time.monotonic()
             if hist:
                 self.plot.data = (np.arange(1, len(hist) + 1, dtype=float), np.asarray(hist, float))
-            self.plot.visible = bool(hist)
+            self.plot.visible = len(hist) > 1  # one point draws no line: the text says it
             self.progress.value = 100.0 * t["epoch"] / t["max_epochs"] if t["max_epochs"] else 0.0  # type: ignore[misc]
         if t["state"] == "done":
             self.progress.value = 100.0  # type: ignore[misc]

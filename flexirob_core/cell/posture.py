@@ -117,11 +117,7 @@ def area_at(scene: Scene, x: np.ndarray) -> str | None:
 def nearest_training_area(scene: Scene, x: np.ndarray) -> Area:
     """The training area whose box is nearest to the point x (m) (0 inside)."""
     x = np.asarray(x, float)
-
-    def dist(a: Area) -> float:
-        return float(np.linalg.norm(np.maximum(np.maximum(a.min - x, 0.0), x - a.max)))
-
-    return min(scene.training_areas.values(), key=dist)
+    return min(scene.training_areas.values(), key=lambda a: float(np.linalg.norm(a.offset_to(x))))
 
 
 @dataclass(frozen=True)
@@ -130,7 +126,9 @@ class PostureCheck:
 
     ``area``: the training area whose box holds the hand, else the nearest one (``inside`` False);
     ``constraint``: that area's constraint in words; ``satisfied``: q meets it; ``problems``: what
-    is missing, in words (empty if satisfied); ``distance``: hand to the box, m (0 inside)."""
+    is missing, in words (empty if satisfied); ``distance``: hand to the box, m (0 inside);
+    ``to_box``: the shortest move (m, world) that brings the hand into the box (0 inside);
+    ``to_centre``: the move (m, world) from the hand to the box's centre."""
 
     area: str
     inside: bool
@@ -138,16 +136,29 @@ class PostureCheck:
     constraint: str
     satisfied: bool
     problems: tuple[str, ...]
+    to_box: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    to_centre: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 def posture_check(robot: RobotModel, scene: Scene, q: np.ndarray) -> PostureCheck:
     """The feedback for posture q (rad) in ``scene`` (see :class:`PostureCheck`). O(1): one FK."""
     x = robot.fk_ee(q)
     area = nearest_training_area(scene, x)
-    d = float(np.linalg.norm(np.maximum(np.maximum(area.min - x, 0.0), x - area.max)))
+    to_box = area.offset_to(x)
+    d = float(np.linalg.norm(to_box))
     c = area.constraint or PostureConstraint()
     problems = constraint_problems(robot, q, c)
-    return PostureCheck(area.name, d == 0.0, d, constraint_words(c), not problems, tuple(problems))
+    to_centre = area.center - x
+    return PostureCheck(
+        area.name,
+        d == 0.0,
+        d,
+        constraint_words(c),
+        not problems,
+        tuple(problems),
+        (float(to_box[0]), float(to_box[1]), float(to_box[2])),
+        (float(to_centre[0]), float(to_centre[1]), float(to_centre[2])),
+    )
 
 
 def start_posture(robot: RobotModel, scene: Scene, monitor: CollisionMonitor | None = None) -> np.ndarray:

@@ -170,6 +170,12 @@ class Area:
         x = np.asarray(x, float)
         return bool(np.all(x >= self.min) and np.all(x <= self.max))
 
+    def offset_to(self, x: np.ndarray) -> np.ndarray:
+        """The shortest move (3,) m that brings the point x into the closed box (0 inside):
+        the nearest point of the box minus x."""
+        x = np.asarray(x, float)
+        return np.clip(x, self.min, self.max) - x
+
     def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """n points (n, 3) drawn uniformly from the box with the generator rng."""
         return rng.uniform(self.min, self.max, size=(int(n), 3))

@@ -55,8 +55,9 @@ class WorkCell:
     """See the module docstring. ``scene`` provides ``collision_objects``; None = empty cell.
 
     ``backend`` is the robot to drive; None builds a :class:`PybulletPlant` for ``robot`` at
-    ``q0`` (default: the home posture), paced to the wall clock if ``realtime``. A given
-    backend is used where it stands — its posture and pacing are its own, so ``q0`` and
+    ``q0`` (default: the home posture), paced to the wall clock if ``realtime``, its clock
+    starting at ``t0`` s (a session's clock goes on across a reset). A given backend is used
+    where it stands — its posture, clock and pacing are its own, so ``q0``, ``t0`` and
     ``realtime`` are refused with it — and the cell closes it in :meth:`close`.
     """
 
@@ -74,6 +75,7 @@ class WorkCell:
         on_event: Callable[[Event], None] | None = None,
         *,
         backend: RobotBackend | None = None,
+        t0: float = 0.0,
     ) -> None:
         self.robot = robot or RobotModel.lwr()
         self.scene = scene
@@ -82,9 +84,9 @@ class WorkCell:
             from flexirob_core.robot.pybullet_plant import PybulletPlant
 
             q0 = self.robot.home.copy() if q0 is None else np.asarray(q0, float)
-            backend = PybulletPlant(self.robot.spec, realtime=realtime, q0=q0)
-        elif q0 is not None or realtime:
-            raise BackendError("q0 and realtime belong to the backend: set them when building it")
+            backend = PybulletPlant(self.robot.spec, realtime=realtime, q0=q0, t0=t0)
+        elif q0 is not None or realtime or t0:
+            raise BackendError("q0, realtime and t0 belong to the backend: set them when building it")
         elif backend.nq != self.robot.nq:
             raise BackendError(f"backend has {backend.nq} joints, the robot model {self.robot.nq}")
         self.backend: RobotBackend = backend

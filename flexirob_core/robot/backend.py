@@ -22,12 +22,24 @@ Units: q in rad, q̇ in rad/s, τ in N·m (per joint), forces in N (world frame)
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
 
+from flexirob_core import limits
 from flexirob_core.errors import BackendError
+
+
+def check_start_time(t0: float) -> float:
+    """The simulated time (s) a backend's clock starts at: finite, 0 ≤ t0 ≤ limits.SIM_MAX_START_S.
+
+    A session's clock goes on across a reset of the robot, so a new backend may start late."""
+    t0 = float(t0)
+    if not (math.isfinite(t0) and 0.0 <= t0 <= limits.SIM_MAX_START_S):
+        raise BackendError(f"t0 must be a time in [0, {limits.SIM_MAX_START_S:g}] s, got {t0}")
+    return t0
 
 
 @dataclass(frozen=True)

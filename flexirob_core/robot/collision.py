@@ -66,6 +66,20 @@ class CollisionReport:
         return {obstacle for _, obstacle in self.pairs}
 
 
+@dataclass(frozen=True)
+class Touch:
+    """A link in contact with an obstacle, or nearer to it than a margin.
+
+    ``distance``: m (0 in contact); ``away``: the unit vector (world) along which moving the
+    link frees it — the contact normal reversed, or from the obstacle's nearest point to the
+    link's."""
+
+    link: str
+    obstacle: str
+    distance: float
+    away: tuple[float, float, float]
+
+
 def check_obstacle_bounds(name: str, size: Iterable[float], position: Iterable[float]) -> None:
     """Refuse sizes / positions outside ``flexirob_core.limits`` before FCL sees them.
 
@@ -209,6 +223,31 @@ class CollisionMonitor:
             return CollisionReport((), float("nan"))
         return self._min_distance()
 
+    def touches(self, q: np.ndarray, margin: float) -> tuple[Touch, ...]:
+        """Every (link, obstacle) pair at q in contact or within ``margin`` m, nearest first,
+        with the way out (:class:`Touch`). One FCL collide or distance query per pair: call it
+        at a decision (recording is about to start), not in the 1 kHz loop."""
+        if not self._obstacles:
+            return ()
+        self._place_links(q)
+        found: list[Touch] = []
+        for link in self._links:
+            for ob in self._obstacles:
+                if (link.name, ob.name) in self.ignore:
+                    continue
+                result = fcl.CollisionResult()
+                request = fcl.CollisionRequest(num_max_contacts=1, enable_contact=True)
+                if fcl.collide(link.obj, ob.obj, request, result):
+                    away = -np.asarray(result.contacts[0].normal, float)  # the normal points link → obstacle
+                    found.append(Touch(link.name, ob.name, 0.0, _unit(away, link, ob)))
+                    continue
+                dres = fcl.DistanceResult()
+                d = fcl.distance(link.obj, ob.obj, fcl.DistanceRequest(enable_nearest_points=True), dres)
+                if d < margin:
+                    p_link, p_ob = (np.asarray(p, float) for p in dres.nearest_points)
+                    found.append(Touch(link.name, ob.name, max(float(d), 0.0), _unit(p_link - p_ob, link, ob)))
+        return tuple(sorted(found, key=lambda t: t.distance))
+
     def _min_distance(self) -> CollisionReport:
         best, best_pair = float("inf"), None
         request = fcl.DistanceRequest()
@@ -221,3 +260,15 @@ class CollisionMonitor:
                 if d < best:
                     best, best_pair = d, (link.name, ob.name)
         return CollisionReport((), max(best, 0.0), best_pair)
+
+
+def _unit(v: np.ndarray, link: _Body, ob: _Body) -> tuple[float, float, float]:
+    """v made a unit vector; if it is degenerate (deep contact), from the obstacle's centre to the link's."""
+    n = float(np.linalg.norm(v))
+    if not np.isfinite(n) or n < 1e-9:
+        v = np.asarray(link.obj.getTranslation(), float) - np.asarray(ob.obj.getTranslation(), float)
+        n = float(np.linalg.norm(v))
+        if n < 1e-9:
+            return (0.0, 0.0, 1.0)
+    u = v / n
+    return (float(u[0]), float(u[1]), float(u[2]))

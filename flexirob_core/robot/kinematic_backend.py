@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from flexirob_core.errors import BackendError
-from flexirob_core.robot.backend import JointState, SimulatedBackend
+from flexirob_core.robot.backend import JointState, SimulatedBackend, check_start_time
 from flexirob_core.robot.model import RobotModel
 from flexirob_core.robot.pacing import WallClockPacer
 
@@ -38,9 +38,11 @@ class KinematicBackend(SimulatedBackend):
         q0: np.ndarray | None = None,
         damping: float = 0.0,
         realtime: bool = False,
+        t0: float = 0.0,
     ) -> None:
         if not 0.0 < dt <= 0.1:
             raise BackendError(f"dt must be in (0, 0.1] s, got {dt}")
+        t0 = check_start_time(t0)
         if not damping >= 0.0:
             raise BackendError(f"damping must be >= 0 N·m·s/rad, got {damping}")
         self.robot = robot.copy()
@@ -49,7 +51,7 @@ class KinematicBackend(SimulatedBackend):
         self.damping = float(damping)
         self.realtime = realtime
         self._pacer = WallClockPacer()
-        self._t = 0.0
+        self._t = t0
         self._links = set(self.robot.link_names)
         self._tau_pending = np.zeros(self._nq)  # Σ Jᵀ F applied since the last step
         self._tau_ext = np.zeros(self._nq)  # what acted during the last step

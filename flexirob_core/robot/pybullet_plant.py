@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexirob_core.errors import BackendError
-from flexirob_core.robot.backend import JointState, SimulatedBackend
+from flexirob_core.robot.backend import JointState, SimulatedBackend, check_start_time
 from flexirob_core.robot.model import RobotSpec
 from flexirob_core.robot.pacing import WallClockPacer
 
@@ -78,9 +78,17 @@ class PybulletPlant(SimulatedBackend):
     fast as it can.
     """
 
-    def __init__(self, spec: RobotSpec, dt: float = 1e-3, realtime: bool = False, q0: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        spec: RobotSpec,
+        dt: float = 1e-3,
+        realtime: bool = False,
+        q0: np.ndarray | None = None,
+        t0: float = 0.0,
+    ) -> None:
         if not 0.0 < dt <= 0.1:
             raise BackendError(f"dt must be in (0, 0.1] s, got {dt}")
+        t0 = check_start_time(t0)
         self.spec = spec
         self._dt = float(dt)
         self.realtime = realtime
@@ -116,7 +124,7 @@ class PybulletPlant(SimulatedBackend):
             physicsClientId=self._client,
         )
         self._nq = len(self.joint_indices)
-        self._t = 0.0
+        self._t = t0  # a session's clock goes on across a reset of the robot (SPEC: one clock per session)
         self._pending: list[_Contact] = []  # applied since the last step
         self._acted: list[_Contact] = []  # acted during the last step: what τ_ext reports
         self._q_now: list[float] | None = None  # q as last read by state(), until the robot moves

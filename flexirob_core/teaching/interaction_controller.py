@@ -3,7 +3,7 @@
 It is driven only by the forces acting on the robot and its observed motion, plus explicit
 commands (finish area, discard area, train, execute, abort)::
 
-    HOLDING ──force > f_on for t_on──▶ GRAVITY_COMPENSATION
+    HOLDING ──force > f_on for t_on (or a held handle, if hold_switches)──▶ GRAVITY_COMPENSATION
     GRAVITY_COMPENSATION ──let go and still (no handle held, ‖q̇‖ < v_still, force < f_off) for t_still──▶
         IMPEDANCE (recording at q_init)   if recording is allowed,
         else HOLDING (TRAINING while training runs): the arm stays where it was put, nothing is recorded
@@ -73,6 +73,12 @@ class InteractionThresholds:
     still_time: float = 1.0
     force_strong: float = 45.0
     time_strong: float = 0.4
+    #: A held handle (``update(..., held=True)``) switches out of HOLDING / TRAINING / EXECUTING
+    #: at once, whatever the force. True where the program *knows* a person holds the arm (a
+    #: browser drag: the mouse button is down, so even a 2 cm drag giving 6 N moves the arm);
+    #: False for force sensing alone (a real robot's noisy τ_ext estimate, the virtual tutor),
+    #: where f_on keeps noise from switching.
+    hold_switches: bool = False
 
     def __post_init__(self) -> None:
         if not self.force_off < self.force_on < self.force_strong:
@@ -164,14 +170,18 @@ class InteractionController:
             self.control = Holding(q_cmd=q.copy())
             self._needs_hold = False
         if self.mode in (Mode.HOLDING, Mode.TRAINING, Mode.EXECUTING):
-            if self._above(f, self.th.force_on, "_held_since", self.th.time_on):
+            pushed = self._above(f, self.th.force_on, "_held_since", self.th.time_on)
+            if pushed or (self.th.hold_switches and self._held):
+                why = (
+                    f"force {f:.1f} N > {self.th.force_on:g} N for {self.th.time_on:g} s"
+                    if pushed
+                    else f"a person holds the arm (force {f:.1f} N)"
+                )
                 if self.mode is not Mode.EXECUTING:
-                    self._switch(
-                        Mode.GRAVITY_COMPENSATION, f"force {f:.1f} N > {self.th.force_on:g} N for {self.th.time_on:g} s"
-                    )
+                    self._switch(Mode.GRAVITY_COMPENSATION, why)
                 else:
                     self.execution_control = None
-                    self._switch(Mode.HOLDING, f"force {f:.1f} N during execution: stopped")
+                    self._switch(Mode.HOLDING, f"{why} during execution: stopped")
         elif self.mode is Mode.GRAVITY_COMPENSATION:
             speed = float(np.linalg.norm(dq))
             self._moving = speed >= self.th.still_speed

@@ -395,6 +395,12 @@ class Recorder:
         return None if self._open is None else self._open.name
 
     @property
+    def current_key(self) -> tuple[str, float] | None:
+        """(name, start time s) of the area being recorded, or None: tells a recording from an
+        earlier one of the same name (discarded, then started again)."""
+        return None if self._open is None else (self._open.name, self._open.t_start)
+
+    @property
     def sample_count(self) -> int:
         """Number of samples kept so far in the open area (0 if none is open)."""
         return 0 if self._open is None else len(self._open.samples)

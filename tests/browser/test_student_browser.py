@@ -168,7 +168,7 @@ def test_a_watching_tabs_drag_never_starts_an_area(viewer, browser, server):
         _, r, _ = camera_axes(s, other_client)
         watcher.drag("hand", [k * 0.015 * r for k in range(1, 5)], hold_s=0.5)
         server.wait_for(lambda s: "gravity_compensation" in server.modes_since(s, t_modes), 10, "the arm to move")
-        watcher.wait_text(r"this tab is watching", 10)
+        watcher.wait_text(r"moved from a watching tab", 10)
         # Let go: the arm comes to rest (gravity compensation ends once it is still) and holds;
         # 3 simulated seconds later it still holds and nothing has recorded.
         server.wait_for(lambda s: s["mode"] != "gravity_compensation", 60, "the arm to come to rest")
