@@ -228,9 +228,12 @@ class SceneView:
                 cast_shadow=False,
                 receive_shadow=False,
             )
-            # Under the box: the hand's label sits above the hand, which is in a box while teaching.
+            # On the table at the box footprint's near edge: the hand's label sits by the hand (in a
+            # box while teaching) and an obstacle's name above the obstacle, so none of them overlap.
             self._area_labels[name] = server.scene.add_label(
-                f"/scene/areas/{name}/label", f"{name} area", position=(0, 0, -a.size[2] / 2 - 0.03)
+                f"/scene/areas/{name}_label",
+                f"{name} area",
+                position=(float(a.min[0]) - 0.03, float(a.center[1]), 0.002),
             )
             # The box's footprint on the table: with the hand's shadow it shows depth at a glance.
             lo, hi = a.min, a.max
