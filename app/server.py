@@ -29,6 +29,7 @@ from .scene_view import SceneView
 from .tablet import TabletServer
 from .teaching_app import TeachingApp
 
+VISER_STOP_WAIT_S = 0.5  # s: how long a stop waits for viser's server thread (see Running.stop)
 PERF_EVERY_S = 2.0  # how often the performance line under the panels is refreshed
 HOME_CAMERA = dict(position=(-0.9, -1.2, 1.1), look_at=(0.35, 0.0, 0.3), fov=0.8)  # fov: vertical, rad
 
@@ -61,17 +62,25 @@ class Running:
     url: str
     tablet_url: str
 
-    def stop(self) -> None:
-        # The pads first (they show "reconnecting" at once), then the simulation and the
-        # autosave, then viser; the whole stop stays within ~2 s.
+    def stop(self, viser_wait_s: float = VISER_STOP_WAIT_S) -> None:
+        """The pads first (they show "reconnecting" at once), then the simulation and the
+        autosave, then viser; the whole stop stays well within 2 s.
+
+        viser's own stop waits up to 6 s for its event loop, which waits for every accepted
+        HTTP connection that has not closed (a browser keeps idle keep-alive connections open:
+        the loop waits for them until their 10 s opening timeout). Nothing is left to save by
+        then, so viser is stopped in a daemon thread and waited for at most ``viser_wait_s``;
+        :func:`serve` then ends the process, which closes those sockets."""
         self.tablet.stop()
         self.view.stop()
         self.app.close()
-        self.server.stop()
+        stopping = threading.Thread(target=self.server.stop, name="flexirob-viser-stop", daemon=True)
+        stopping.start()
+        stopping.join(viser_wait_s)
 
 
 def start(
-    scene: str = "A",
+    scene: str | None = None,
     host: str = "127.0.0.1",
     port: int = 8080,
     tablet_port: int | None = None,
@@ -86,7 +95,15 @@ def start(
     for p, what in ((port, "--port"), (tablet_port, "--tablet-port")):
         if not _port_free(host, p):
             raise ServeError(f"{what} {p}: port {p} on {host} is in use")
-    app = TeachingApp(scene, sessions_dir=sessions, learner=learner, max_epochs=max_epochs, scenes_dir=scenes)
+    # ``scene`` None: --scene was not given — A, unless a recovered session says otherwise.
+    app = TeachingApp(
+        "A" if scene is None else scene,
+        sessions_dir=sessions,
+        learner=learner,
+        max_epochs=max_epochs,
+        scenes_dir=scenes,
+        scene_asked=scene is not None,
+    )
     server = viser.ViserServer(host=host, port=port, label="flexirob", verbose=False)
     server.gui.configure_theme(control_layout="collapsible", control_width="large", dark_mode=False, show_logo=False)
     if light:

@@ -122,7 +122,12 @@ def _check_speed(speed: float) -> float:
 class TeachingApp:
     """See the module docstring. ``scene``: a scene name (A, B, C, D, D*, or one of ``scenes_dir``)
     or a .toml path; ``scenes_dir``: the scenes folder the selector offers (None: ``$FLEXIROB_SCENES``
-    or the shipped one) — see :mod:`app.scene_choice`."""
+    or the shipped one) — see :mod:`app.scene_choice`.
+
+    ``recover``: start on the recovered session of ``sessions_dir`` (its interrupted journal or its
+    autosave) if there is one, whatever ``scene`` says — unless ``scene_asked`` (the user typed
+    ``--scene``) and the recovered session is of another scene: then ``scene`` starts afresh and the
+    recovered session is kept as a dated file, one click away (*Back to the previous session*)."""
 
     def __init__(
         self,
@@ -133,6 +138,7 @@ class TeachingApp:
         seed: int = 0,
         recover: bool = True,
         scenes_dir: str | Path | None = None,
+        scene_asked: bool = False,
     ) -> None:
         self._lock = TimedRLock()
         self._scene_lock = threading.RLock()
@@ -186,13 +192,15 @@ class TeachingApp:
         )
         self._saver = _Autosaver(self._autosave_quietly)
         with self._scene_lock:
-            recovered = self._recover() if recover else None
+            recovered, set_aside = self._recover(scene_asked) if recover else (None, False)
             if recovered is not None:
                 self._load_session(*recovered, why="recovered the last session")
             else:
                 self._replace_cell(self._scenes.start_scene)
             with self._lock:
                 self._saved_key = self._content_key()  # nothing to autosave yet
+            if set_aside:  # the autosave holds the session set aside: it is the asked scene's from now on
+                self.autosave()
 
     # ------------------------------------------------------------------------------------------
     # life cycle
@@ -531,12 +539,38 @@ class TeachingApp:
         with self._lock:
             self._busy = None
 
-    def _recover(self) -> tuple[Session, Scene, Learner | None] | None:
-        """The validated session to start on (a failing file is quarantined by the store), or None."""
+    def _recover(self, scene_asked: bool = False) -> tuple[tuple[Session, Scene, Learner | None] | None, bool]:
+        """The validated session to start on (a failing file is quarantined by the store), or None;
+        and whether a recovered session was set aside for the asked scene.
+
+        ``scene_asked`` and a recovered session of another scene than the start scene: the asked
+        scene wins — the recovered session is kept as a dated file (:meth:`_keep_previous`: *Back to
+        the previous session* brings it back), one message says so, and None is returned."""
         recovered, problems = self.store.recover()
         for p in problems:
             self.say(p)
-        return recovered
+        if recovered is None or not scene_asked:
+            return recovered, False
+        session, asked = recovered[0], self._scenes.start_scene.name
+        if session.scene_name == asked:
+            return recovered, False
+        what = (
+            f"the recovered session of scene {session.scene_name} ({len(session.areas)} areas, "
+            f"{session.sample_count} samples{', trained network' if recovered[2] is not None else ''})"
+        )
+        try:
+            path = self._keep_previous(None, session)
+        except (FlexirobError, OSError) as exc:  # cannot be kept: start on it rather than lose it
+            self.say(f"scene {asked} was asked (--scene), but {what} could not be kept ({exc}): starting on it")
+            return recovered, False
+        if path is None:
+            self.say(f"scene {asked} as asked (--scene); {what} held nothing taught and was not kept")
+        else:
+            self.say(
+                f"scene {asked} as asked (--scene); {what} is kept as {path} — "
+                "'Back to the previous session' in the Teach panel brings it back"
+            )
+        return None, True
 
     def _load_session(self, session: Session, scene: Scene, learner: Learner | None, why: str) -> None:
         self._replace_cell(
@@ -682,12 +716,17 @@ class TeachingApp:
             self.autosave()
         return session
 
-    def _keep_previous(self, why: str) -> None:
-        session = self.session()
+    def _keep_previous(self, why: str | None, session: Session | None = None) -> Path | None:
+        """Keep ``session`` (default: the current one) as a dated file that *Back to the previous
+        session* brings back; its path, or None if it held nothing. ``why``: the message's start
+        (None: no message)."""
+        session = self.session() if session is None else session
         path = self.store.keep_previous(session)
         if path is not None:
             self._previous = (path, session.scene_name)
-            self.say(f"{why}: the previous session was kept as {path}")
+            if why is not None:
+                self.say(f"{why}: the previous session was kept as {path}")
+        return path
 
     @property
     def previous_session(self) -> str | None:

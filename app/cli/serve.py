@@ -1,7 +1,9 @@
 """``flexirob serve [--scene A|FILE.toml] [--scenes DIR] [--host 127.0.0.1] [--port 8080] [--sessions DIR]``:
 the browser tool.
 
-``--scene FILE.toml`` starts in a scene file of the user's own; ``--scenes DIR`` (default
+``--scene`` wins over a recovered session of another scene (that session is kept as a dated file in
+the sessions folder, one click away: *Back to the previous session*); without it the recovered
+session's scene is started. ``--scene FILE.toml`` starts in a scene file of the user's own; ``--scenes DIR`` (default
 ``$FLEXIROB_SCENES``, else the shipped ``scenes/``) is the folder whose valid ``*.toml`` files
 the scene selector offers. A file that fails validation stops the start with one message
 naming the file and the field."""
@@ -22,7 +24,7 @@ def run(args) -> int:
     max_epochs = parse_int("--max-epochs", args.max_epochs, 1)
     if args.scenes is not None and not Path(args.scenes).is_dir():
         raise ArgumentValueError(f"--scenes {args.scenes}: not a folder")
-    if str(args.scene).lower().endswith(".toml") and not Path(args.scene).is_file():
+    if args.scene is not None and str(args.scene).lower().endswith(".toml") and not Path(args.scene).is_file():
         raise ArgumentValueError(f"--scene {args.scene}: no such scene file")
     from app.server import serve  # after the argument checks: it takes seconds to import
 
@@ -48,7 +50,12 @@ def _interrupt(signum, frame) -> None:
 def register(subparsers) -> None:
     p = subparsers.add_parser("serve", help="start the browser teaching tool (3D view + tablet page)")
     p.add_argument(
-        "--scene", default="A", help="scene to start in: A, B, C, D, D*, a name of --scenes, or a FILE.toml (default A)"
+        "--scene",
+        default=None,
+        help=(
+            "scene to start in: A, B, C, D, D*, a name of --scenes, or a FILE.toml (default: the recovered "
+            "session's, else A); a recovered session of another scene is kept, one click away"
+        ),
     )
     p.add_argument(
         "--scenes",
