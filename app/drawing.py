@@ -471,7 +471,8 @@ class PreviewService:
         self._scene: Scene | None = None
         self.last: list[tuple[bytes, PreviewResult]] = []  # recent previews by stroke key
 
-    def run(self, app, scene: Scene, path: TaskPath, key: bytes) -> PreviewResult:
+    def run(self, app, scene: Scene, path: TaskPath, key: bytes, approach: int = 0) -> PreviewResult:
+        """Preview ``path`` (its first ``approach`` segments: the approach from the hand)."""
         if not self._lock.acquire(timeout=10.0):
             raise AppError("the server is busy with other previews; try again")
         try:
@@ -485,7 +486,7 @@ class PreviewService:
                 self._previewer, self._scene = Previewer(RobotModel.lwr(), scene.collision_objects), scene
             assert self._previewer is not None
             try:
-                res = self._previewer.preview(path, q, learner.predict_one, learner.reset)
+                res = self._previewer.preview(path, q, learner.predict_one, learner.reset, approach=approach)
             except ValueError as exc:
                 raise AppError(f"bad stroke: {exc}") from None
             self.last = [*self.last[-7:], (key, res)]

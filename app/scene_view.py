@@ -8,7 +8,7 @@ the URDF's forward kinematics), the drag handles (transform controls that sit on
 unless a tab drags them — one set per tab, facing its camera: :mod:`app.handles`), force arrows,
 drop lines and floor shadows under the hand and the elbow (their depth), the training area the
 hand is in highlighted with its constraint ✓/✗ in words, recorded samples coloured by area,
-planned and executed trajectories, waypoints.
+planned and executed trajectories (red only where the arm touched: :mod:`app.path_lines`), waypoints.
 
 Each frame takes one :class:`~app.status.Snapshot` from the façade (one short hold of its
 simulation lock) and sends to viser outside it. Only public viser API is used: the robot's links
@@ -35,6 +35,7 @@ from flexirob_core.robot.model import LWR_SPEC
 
 from .gestures import GestureQueue
 from .handles import TabHandles
+from .path_lines import executed_lines
 from .robot_meshes import LinkPress, RobotMeshes, load_urdf, meshes_per_link
 from .status import Snapshot
 from .teaching_app import GRAB_LINKS, TeachingApp
@@ -461,13 +462,10 @@ class SceneView:
         )
         executed = tv.executed
         if len(executed) >= 2:
-            segs = np.stack([executed[:-1], executed[1:]], axis=1)
+            # Red only where the arm was in contact (per 12 ms cycle), green elsewhere.
+            segs, colors = executed_lines(executed, tv.colliding)
             scene.add_line_segments(
-                "/trajectories/executed",
-                segs,
-                colors=RED if tv.collided else (39, 174, 96),
-                thickness=5.0,
-                thickness_units="screen",
+                "/trajectories/executed", segs, colors=colors, thickness=5.0, thickness_units="screen"
             )
         else:
             scene.add_line_segments("/trajectories/executed", np.zeros((1, 2, 3)), (0, 0, 0), visible=False)

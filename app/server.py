@@ -15,7 +15,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import viser
 
 from flexirob_core.errors import ServeError
@@ -25,6 +24,7 @@ from .panels.replay import ReplayPanel
 from .panels.session import SessionPanel
 from .panels.teach import TeachPanel
 from .panels.train import TrainPanel
+from .path_lines import preview_lines
 from .scene_view import SceneView
 from .tablet import TabletServer
 from .teaching_app import TeachingApp
@@ -173,22 +173,14 @@ def start(
     view.start()
     threading.Thread(target=gui_loop, name="flexirob-gui", daemon=True).start()
 
-    def show_preview(points, colliding, unreachable) -> None:
-        # The pad's latest preview in 3D too: clear green, contact red, out of reach grey.
+    def show_preview(points, colliding, unreachable, approach: int = 0) -> None:
+        # The pad's latest preview in 3D too: clear green, contact red, out of reach grey; the
+        # approach from the hand to the stroke's start dashed (app/path_lines.py).
         if points is None:
             server.scene.remove_by_name("/scene/preview")
             return
-        segs = np.stack([points[:-1], points[1:]], axis=1)
-        rgb = np.where(
-            colliding[:, None], [231, 76, 60], np.where(unreachable[:, None], [127, 140, 141], [30, 132, 73])
-        )
-        server.scene.add_line_segments(
-            "/scene/preview",
-            segs,
-            np.repeat(rgb[:, None, :], 2, axis=1).astype(np.uint8),
-            thickness=5.0,
-            thickness_units="screen",
-        )
+        segs, colors = preview_lines(points, colliding, unreachable, approach)
+        server.scene.add_line_segments("/scene/preview", segs, colors, thickness=5.0, thickness_units="screen")
 
     tablet = TabletServer(
         app, host, tablet_port, settings=getattr(app, "drawing", None), on_preview=show_preview

@@ -219,12 +219,14 @@ class Samples:
 
 @dataclass(frozen=True)
 class TrajectoryView:
-    """The newest trajectory as drawn: planned path and the executed one so far ((n, 3) m each)."""
+    """The newest trajectory as drawn: planned path and the executed one so far ((n, 3) m each),
+    with the executed points' contact flags ((n,) bool: the arm touched at that cycle)."""
 
     key: tuple  # changes whenever the lines must be redrawn
     planned: np.ndarray | None  # None: no trajectory
     executed: np.ndarray
     collided: bool
+    colliding: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
 
 
 @dataclass(frozen=True)
@@ -267,6 +269,7 @@ class ExecutionTrail:
     trail: np.ndarray  # (k, 3) m, measured hand positions since the index asked for
     cycles: int  # measured positions so far (the index of the next one)
     colliding: bool  # a link collides now
+    cycle_colliding: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))  # (cycles,) contact per cycle
 
 
 def _finite(obj: Any) -> Any:

@@ -8,8 +8,10 @@ viser's HTTP server serves only its own client, so the pad lives here (JSON form
 * ``GET /api/scene`` — what the pad draws for the current plane and offset (:func:`app.drawing.scene_drawing`);
 * ``GET|POST /api/settings`` — the one set of drawing settings (plane, offset, speed);
 * ``GET /api/pad?since=K`` — the pad's live state: hand, mode, the executing trajectory's trail
-  (from its K-th cycle) and colliding stretches, the last result with predicted vs actual;
-* ``POST /api/preview`` — ``{"points": [[u, v], …]}``: the kinematic preview of that stroke;
+  (from its K-th cycle) and colliding stretches, the last result with predicted vs actual
+  contact, split into the approach from the hand and the stroke;
+* ``POST /api/preview`` — ``{"points": [[u, v], …]}``: the kinematic preview of that stroke, the
+  approach from the hand judged as a stretch of its own;
 * ``POST /api/stroke`` — ``{"points": …, "settings_version": N}``: execute it;
 * ``POST /api/stop`` — stop the execution.
 
@@ -40,6 +42,7 @@ from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
 from flexirob_core.errors import FlexirobError
+from flexirob_core.execution.preview import on_approach
 
 from .drawing import (
     DrawingSettings,
@@ -50,11 +53,11 @@ from .drawing import (
     stroke_task_path,
     world_task_path,
 )
+from .path_lines import colliding_ranges
 
 STATIC_DIR = Path(__file__).resolve().parents[1] / "static"
 MAX_BODY_BYTES = 512 * 1024  # a 5 000-point stroke is ≈ 200 kB of JSON
 MAX_JSON_DEPTH = 8  # {"points": [[u, v]]} is 3 deep
-TRACE_HZ = 25.0  # how often the executing arm's contact state is sampled for the pad's trail
 NO_STORE = {"Cache-Control": "no-store"}
 
 
@@ -141,73 +144,55 @@ def _error(status: int, message: str) -> JSONResponse:
 
 
 class LiveTrace:
-    """The executing trajectories as the pad draws them: each gets an id, its trail is the
-    executor's measured hand positions, and its colliding stretches are the cycle ranges in
-    which the work cell reported contact (sampled at ``TRACE_HZ``). Keeps the last 20."""
+    """The trajectories as the pad knows them: each gets an id, and remembers the path it runs,
+    its approach (leading segments from the hand) and the preview's prediction. Keeps the last 20.
+    Their colliding stretches come from the executor's per-cycle contact flags."""
 
-    def __init__(self, app) -> None:
-        self.app = app
+    def __init__(self) -> None:
         self._lock = threading.Lock()
         self._records: list[dict] = []
         self._next = 1
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._loop, name="flexirob-pad-trace", daemon=True)
-
-    def start(self) -> LiveTrace:
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
 
     def entry(self, record) -> dict:
         with self._lock:
             for e in self._records:
                 if e["record"] is record:
                     return e
-            e = {"id": self._next, "record": record, "hits": [], "predicted": None}
+            e = {"id": self._next, "record": record, "predicted": None, "path": None, "approach": 0}
             self._next += 1
             self._records = [*self._records[-19:], e]
             return e
 
-    def _loop(self) -> None:
-        while not self._stop.wait(1.0 / TRACE_HZ):
-            try:
-                live = self.app.execution_trail(since=1 << 30)  # no points: the count and contact
-            except Exception:  # the app is switching scenes or closing: try again next tick
-                continue
-            if not live.executing or live.record is None:
-                continue
-            n, hit = live.cycles, live.colliding
-            e = self.entry(live.record)
-            with self._lock:
-                hits = e["hits"]
-                if hit:
-                    if hits and hits[-1][1] >= n - 3:
-                        hits[-1][1] = n
-                    else:
-                        hits.append([max(0, n - 2), n])
+
+def stretch_shares(flags, path, approach: int, cycle_s: float) -> dict[str, float] | None:
+    """Contact time on the approach and on the stroke, each over all cycles of a run
+    (``flags``: contact per cycle of ``cycle_s`` s); None without an approach or a path."""
+    f = np.asarray(flags, bool).reshape(-1)
+    if path is None or approach <= 0 or not len(f):
+        return None
+    on = on_approach(path, approach, np.arange(len(f)) * cycle_s)
+    return {"approach": float(np.count_nonzero(f & on)) / len(f), "stroke": float(np.count_nonzero(f & ~on)) / len(f)}
 
 
-PreviewShown = Callable[[np.ndarray | None, np.ndarray | None, np.ndarray | None], None]
-"""(points (n, 3), colliding (n − 1,), unreachable (n − 1,)) of the latest preview, or all
-None when it is gone (executed): the server draws it in the 3D view."""
+PreviewShown = Callable[[np.ndarray | None, np.ndarray | None, np.ndarray | None, int], None]
+"""(points (n, 3), colliding (n − 1,), unreachable (n − 1,), approach segments) of the latest
+preview, or None, None, None, 0 when it is gone (executed): the server draws it in the 3D view."""
 
 
 def make_tablet_app(app, settings: DrawingSettings | None = None, on_preview: PreviewShown | None = None) -> Starlette:
     """The Starlette app of the pad for the façade ``app`` (module docstring)."""
 
-    def show(points, colliding, unreachable) -> None:
+    def show(points, colliding, unreachable, approach: int = 0) -> None:
         if on_preview is None:
             return
         try:
-            on_preview(points, colliding, unreachable)
+            on_preview(points, colliding, unreachable, approach)
         except Exception as exc:  # the 3D view's drawing must not fail the pad's request
             print(f"flexirob serve: preview not drawn in 3D: {type(exc).__name__}: {exc}", file=sys.stderr)
 
     settings = settings or getattr(app, "drawing", None) or DrawingSettings()
     previews = PreviewService()
-    trace = LiveTrace(app)
+    trace = LiveTrace()
     boot = uuid.uuid4().hex[:12]  # a pad seeing a new one knows the server restarted
 
     def current_settings() -> DrawingSettings:
@@ -294,12 +279,12 @@ def make_tablet_app(app, settings: DrawingSettings | None = None, on_preview: Pr
         try:
             data = await read_json(request)
             s, snap, path, key, approach = await run_in_threadpool(planned, data)
-            res = await run_in_threadpool(previews.run, app, s.scene, path, key)
+            res = await run_in_threadpool(previews.run, app, s.scene, path, key, approach)
         except BadRequest as exc:
             return _error(exc.status, str(exc))
         except FlexirobError as exc:
             return _error(409, str(exc))
-        await run_in_threadpool(show, res.points, res.colliding, res.unreachable)
+        await run_in_threadpool(show, res.points, res.colliding, res.unreachable, res.approach)
         frame = s.frames[snap["plane"]]
         ab = frame.to_plane(res.points)
         return JSONResponse(
@@ -313,6 +298,18 @@ def make_tablet_app(app, settings: DrawingSettings | None = None, on_preview: Pr
                 "colliding_fraction": res.colliding_fraction,
                 "unreachable_fraction": res.unreachable_fraction,
                 "collision_pairs": sorted(f"{a}|{b}" for a, b in res.collision_pairs),
+                "stretches": [
+                    {
+                        "kind": st.kind,
+                        "segments": list(st.segments),
+                        "colliding": st.colliding,
+                        "unreachable": st.unreachable,
+                        "colliding_fraction": st.colliding_fraction,
+                        "length_m": st.length,
+                        "collision_pairs": sorted(f"{a}|{b}" for a, b in st.pairs),
+                    }
+                    for st in res.stretches
+                ],
                 "executable": res.executable,
                 "out_of_reach": bool(res.out_of_reach is not None and res.out_of_reach.any()),
                 "max_error_mm": round(1000 * res.max_error, 1),
@@ -327,7 +324,7 @@ def make_tablet_app(app, settings: DrawingSettings | None = None, on_preview: Pr
     async def stroke(request: Request):
         try:
             data = await read_json(request)
-            _, snap, path, key, _ = await run_in_threadpool(planned, data)
+            _, snap, path, key, approach = await run_in_threadpool(planned, data)
         except BadRequest as exc:
             return _error(exc.status, str(exc))
         # Refuse what the façade would refuse before it records anything (a refused stroke
@@ -349,10 +346,14 @@ def make_tablet_app(app, settings: DrawingSettings | None = None, on_preview: Pr
         except FlexirobError as exc:
             app.say(f"stroke not executed: {exc}")
             return _error(409, str(exc))
-        await run_in_threadpool(show, None, None, None)
+        await run_in_threadpool(show, None, None, None, 0)
         e = trace.entry(record)
+        e["path"], e["approach"] = path, approach
         found = previews.find(key)
         e["predicted"] = None if found is None else found.colliding_fraction
+        e["predicted_stretches"] = (
+            None if found is None or not approach else {st.kind: st.colliding_fraction for st in found.stretches}
+        )
         return JSONResponse(
             {"ok": True, "id": e["id"], "message": f"executing {label} ({path.length:.2f} m, {path.duration:.1f} s)"},
             headers=NO_STORE,
@@ -384,9 +385,10 @@ def make_tablet_app(app, settings: DrawingSettings | None = None, on_preview: Pr
         if rec is not None:
             e = trace.entry(rec)
             done = rec.result is not None
-            actual = None
+            actual = actual_split = None
             if done and rec.result.cycles:
                 actual = rec.result.collision_cycles / rec.result.cycles
+                actual_split = stretch_shares(rec.result.cycle_colliding, e["path"], e["approach"], rec.result.cycle_s)
             pts = frame.to_plane(tr.trail) if len(tr.trail) else np.zeros((0, 3))
             traj = {
                 "id": e["id"],
@@ -396,13 +398,15 @@ def make_tablet_app(app, settings: DrawingSettings | None = None, on_preview: Pr
                 "trail_start": since,
                 "cycles": tr.cycles,
                 "trail": np.round(pts[:, :2], 4).tolist(),
-                "hits": [list(h) for h in e["hits"]],
+                "hits": [list(h) for h in colliding_ranges(tr.cycle_colliding)],
                 "completed": bool(rec.result.completed) if done else False,
                 "stop_reason": rec.result.stop_reason if done else "",
                 "error_mean_mm": _num(rec.result.error_mean_mm) if done else None,
                 "collided": bool(rec.result.collided) if done else False,
                 "predicted_colliding_fraction": e["predicted"],
                 "actual_colliding_fraction": actual,
+                "predicted_stretches": e.get("predicted_stretches"),
+                "actual_stretches": actual_split,
             }
         return {
             "ok": True,
@@ -440,7 +444,7 @@ def make_tablet_app(app, settings: DrawingSettings | None = None, on_preview: Pr
             Mount("/static", StaticFiles(directory=STATIC_DIR), name="static"),
         ]
     )
-    starlette.state.trace = trace.start()
+    starlette.state.trace = trace
     starlette.state.settings = settings
     return starlette
 
@@ -483,6 +487,5 @@ class TabletServer:
         return self
 
     def stop(self) -> None:
-        self.asgi.state.trace.stop()
         self.server.should_exit = True
         self.thread.join(1.5)

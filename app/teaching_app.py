@@ -1360,13 +1360,10 @@ class TeachingApp:
         if not recs:
             return TrajectoryView(key, None, np.zeros((0, 3)), False)
         last = recs[-1]
-        if last is cur and live is not None:
-            executed = np.array(live.x_actual, float).reshape(-1, 3)
-        elif last.result is not None:
-            executed = np.array(last.result.x_actual, float).reshape(-1, 3)
-        else:
-            executed = np.zeros((0, 3))
-        return TrajectoryView(key, last.planned, executed, last.result is not None and last.result.collided)
+        res = live if (last is cur and live is not None) else last.result
+        executed = np.array(res.x_actual, float).reshape(-1, 3) if res is not None else np.zeros((0, 3))
+        flags = np.array(res.cycle_colliding[: len(executed)], bool) if res is not None else np.zeros(0, bool)
+        return TrajectoryView(key, last.planned, executed, last.result is not None and last.result.collided, flags)
 
     def execution_trail(self, since: int = 0) -> ExecutionTrail:
         """The newest trajectory and its executed points from index ``since`` (≥ 0) on."""
@@ -1377,7 +1374,8 @@ class TeachingApp:
             res = ex.result if (cur is not None and ex is not None) else (rec.result if rec is not None else None)
             pts = res.x_actual if res is not None else []
             trail = np.array(pts[since:], float).reshape(-1, 3)
-            return ExecutionTrail(rec, cur is not None, trail, len(pts), bool(self._live_cell().collision.links))
+            flags = np.array(res.cycle_colliding[: len(pts)], bool) if res is not None else np.zeros(0, bool)
+            return ExecutionTrail(rec, cur is not None, trail, len(pts), bool(self._live_cell().collision.links), flags)
 
     def samples(self) -> tuple[list[tuple[str, np.ndarray]], np.ndarray | None]:
         """Finished areas' end-effector points, and the open area's (or None)."""

@@ -17,6 +17,7 @@
     obstacleSection: "#78788a", obstacleSilhouette: "#c8c8d0", base: "#4d4d55",
     areas: [[52, 152, 219], [46, 204, 113], [155, 89, 182], [241, 196, 15], [230, 126, 34]],
     interp: [149, 165, 166], stroke: "#e67e22", clear: "#1e8449", colliding: "#e74c3c", unreachable: "#7f8c8d",
+    approach: "#5d6d7e",  // the approach from the hand to the stroke's start (dashed), when clear
     trail: "#2c3e50", hand: "#f1c40f",
   };
   const tint = (rgb, k) => `rgb(${rgb.map((c) => Math.round(255 - (255 - c) * k)).join(",")})`;
@@ -154,17 +155,27 @@
       trail.hits.forEach(([i0, i1]) => line(trail.pts.slice(Math.max(0, i0 - 1), i1 + 1), C.colliding, 6));
     }
     // The pending path: previewed (clear / colliding / unreachable per segment) or just drawn.
+    // The approach from the hand to the stroke's start is its own stretch: dashed, slate when
+    // clear, and labelled, so contact on it is not taken for contact on the stroke.
     if (preview) {
       const P = preview.points;
       for (let i = 0; i + 1 < P.length; i++) {
         // Contact shows over "cannot follow": both stop the robot, contact says why.
-        const col = preview.colliding[i] ? C.colliding : preview.unreachable[i] ? C.unreachable : C.clear;
-        line([P[i], P[i + 1]], col, preview.colliding[i] ? 6 : 4, i < preview.approach ? [6, 6] : null);
+        const onApproach = i < preview.approach;
+        const col = preview.colliding[i] ? C.colliding : preview.unreachable[i] ? C.unreachable : onApproach ? C.approach : C.clear;
+        line([P[i], P[i + 1]], col, preview.colliding[i] ? 6 : 4, onApproach ? [8, 6] : null);
+      }
+      const ap = (preview.stretches || []).find((s) => s.kind === "approach");
+      if (ap && P.length > 1) {
+        const m = [(P[0][0] + P[1][0]) / 2, (P[0][1] + P[1][1]) / 2];
+        label(ap.colliding ? "approach · contact" : "approach", m[0], m[1] + 0.012, ap.colliding ? C.colliding : C.approach, "center");
       }
     } else {
       // Strokes drawn on the other plane kind are not shown here (the preview shows the whole path).
       const here = strokes.filter((s) => settings && s.plane === settings.plane).map((s) => s.pts);
       here.forEach((s) => line(s, C.stroke, 4));
+      // Until the preview answers: the approach the robot will take from the hand.
+      if (here.length && live && live.hand && strokes[0].plane === (settings && settings.plane)) line([live.hand, here[0][0]], C.approach, 2, [8, 6]);
       for (let i = 1; i < here.length; i++) line([here[i - 1][here[i - 1].length - 1], here[i][0]], C.stroke, 2, [4, 4]);
     }
     if (current) line(current, C.stroke, 4);
@@ -198,6 +209,7 @@
     $("join").textContent = join ? "Join: on" : "Join: off";
     $("join").setAttribute("aria-pressed", String(join));
     $("legend").innerHTML = `<i style="background:${C.clear}"></i>clear<i style="background:${C.colliding}"></i>contact` +
+      `<i style="background:${C.approach}"></i>approach from the hand (dashed)` +
       `<i style="background:${C.unreachable}"></i>out of reach / inexact<i style="background:${C.obstacleSection}"></i>obstacle cut` +
       `<i style="background:${C.obstacleSilhouette}"></i>obstacle off the plane · dashed: not on this plane`;
   }
@@ -315,12 +327,20 @@
     preview = j; draw(); updateSend();
     const pct = (x) => `${Math.round(100 * x)} %`;
     const grey = j.unreachable_fraction > 0;
+    // Each stretch has its own verdict and its own share of the contact time.
+    const st = Object.fromEntries((j.stretches || []).map((x) => [x.kind, x]));
+    const ap = st.approach, sk = st.stroke;
+    const pairs = (x) => x.collision_pairs.map((p) => p.replace("|", "–")).join(", ");
+    const where = [ap && ap.colliding ? `on the approach from the hand (dashed) ${pct(ap.colliding_fraction)}` : null,
+      sk && sk.colliding ? `on the stroke ${pct(sk.colliding_fraction)}` : null].filter(Boolean).join(" and ");
+    const contact = j.colliding_fraction > 0 ? `contact in red ${where || pct(j.colliding_fraction)} of the time` : "";
     if (!j.executable && j.out_of_reach) say(`Preview: a stretch is out of reach (grey, ${pct(j.unreachable_fraction)} of the path): the robot would refuse it. Draw it closer to the base or higher.`, "error");
     else if (!j.executable) say(`Preview: the arm cannot follow this path (it would be ${Math.round(j.max_error_mm)} mm off; the robot stops at ${Math.round(j.abort_error_mm)} mm). Draw it slower or away from the grey stretch.`, "error");
-    else if (grey && j.colliding_fraction > 0) say(`Preview: contact in red (${pct(j.colliding_fraction)} of the time); grey stretches are followed less exactly (up to ${Math.round(j.max_error_mm)} mm off). Execute anyway or draw again.`, "warn");
+    else if (grey && contact) say(`Preview: ${contact}; grey stretches are followed less exactly (up to ${Math.round(j.max_error_mm)} mm off). Execute anyway or draw again.`, "warn");
     else if (grey) say(`Preview: grey stretches are followed less exactly (up to ${Math.round(j.max_error_mm)} mm off), no contact. Execute anyway or draw again.`, "warn");
-    else if (j.colliding_fraction > 0) say(`Preview: contact in red (${pct(j.colliding_fraction)} of the time; ${j.collision_pairs.map((p) => p.replace("|", "–")).join(", ")}). Execute anyway or draw again.`, "warn");
-    else say(`Preview: clear (${j.length_m.toFixed(2)} m, ${j.duration_s.toFixed(1)} s). Press Execute.`, "ok");
+    else if (ap && ap.colliding && sk && !sk.colliding) say(`Preview: the stroke is clear; the approach from the hand to its start (dashed) touches, ${pct(ap.colliding_fraction)} of the time (${pairs(ap)}). Start the stroke at the hand (yellow dot), or execute anyway.`, "warn");
+    else if (contact) say(`Preview: ${contact} (${j.collision_pairs.map((p) => p.replace("|", "–")).join(", ")}). Execute anyway or draw again.`, "warn");
+    else say(`Preview: clear (${ap ? `approach ${ap.length_m.toFixed(2)} m + stroke ${sk.length_m.toFixed(2)} m` : `${j.length_m.toFixed(2)} m`}, ${j.duration_s.toFixed(1)} s). Press Execute.`, "ok");
   }
   $("send").addEventListener("click", async () => {
     if (!strokes.length) { say("Draw a stroke first.", "error", 4000); return; }
@@ -345,7 +365,9 @@
   }
   function finished(t) {
     const pct = (x) => (x == null ? "–" : `${Math.round(100 * x)} %`);
-    const cmp = t.predicted_colliding_fraction == null ? "" : ` Contact: predicted ${pct(t.predicted_colliding_fraction)}, actual ${pct(t.actual_colliding_fraction)} of the time.`;
+    // With contact, where it was: on the approach from the hand or on the stroke.
+    const split = (s) => (s && (t.predicted_colliding_fraction || t.actual_colliding_fraction) ? ` (approach ${pct(s.approach)}, stroke ${pct(s.stroke)})` : "");
+    const cmp = t.predicted_colliding_fraction == null ? "" : ` Contact: predicted ${pct(t.predicted_colliding_fraction)}${split(t.predicted_stretches)}, actual ${pct(t.actual_colliding_fraction)}${split(t.actual_stretches)} of the time.`;
     const err = t.error_mean_mm == null ? "" : `, error ${t.error_mean_mm.toFixed(1)} mm mean`;
     say(`${t.label}: ${t.stop_reason}${err}; ${t.collided ? "collided" : "no collision"}.${cmp}`, t.collided || !t.completed ? "warn" : "ok");
   }

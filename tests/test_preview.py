@@ -60,6 +60,56 @@ def test_stretch_out_of_reach_is_flagged_unreachable(setup):
     assert not res.unreachable[:2].any()  # the reachable stretches are not flagged
 
 
+def _through_the_crate(robot):
+    """A pass along y through crate_left below its top (x = 0.19 m, z = 0.33 m), left to right."""
+    return np.array([0.19, 0.30, 0.33]), np.array([0.19, 0.0, 0.33])
+
+
+def test_an_approach_through_an_obstacle_is_its_own_colliding_stretch(setup):
+    """The approach (hand → stroke start) collides, the stroke does not: the verdicts and the
+    contact shares say so, checked against which cycles' x_des lie on the approach (x = 0.19 m)."""
+    _scene, robot, pv = setup
+    home = robot.home.copy()
+    p0, p1 = _through_the_crate(robot)
+    stroke = np.array([[0.40, 0.0, 0.50], [0.40, 0.25, 0.50], [0.40, -0.25, 0.50]])
+    q0 = pv.controller.solve(p0, home, home)
+    path = Path(np.vstack([p0, p1, stroke]), v_max=0.3)
+    res = pv.preview(path, q0, lambda x: home, approach=2)  # p0 → p1 → the stroke's first point
+    approach, drawn = res.stretches
+    assert (approach.kind, approach.segments, drawn.kind, drawn.segments) == ("approach", (0, 2), "stroke", (2, 4))
+    assert approach.colliding and not drawn.colliding
+    assert any(obstacle == "crate_left" for _, obstacle in approach.pairs) and not drawn.pairs
+    # Independently: the cycles whose x_des is still on the approach are those with x ≤ 0.19 m
+    # (the stroke runs at x > 0.19 m from its first point on).
+    cycle = pv.controller.gains.cycle_s
+    x_des = np.array([path.sample(k * cycle)[0] for k in range(len(res.cycle_colliding))])
+    on = x_des[:, 0] < 0.19 + 1e-9
+    n = len(on)
+    assert approach.colliding_fraction == pytest.approx(np.count_nonzero(res.cycle_colliding & on) / n)
+    assert approach.colliding_fraction == pytest.approx(res.colliding_fraction) and res.colliding_fraction > 0
+    assert drawn.colliding_fraction == 0.0 and not res.cycle_colliding[~on].any()
+    assert approach.length == pytest.approx(np.linalg.norm(p1 - p0) + np.linalg.norm(stroke[0] - p1))
+
+
+def test_a_stroke_through_an_obstacle_after_a_clear_approach(setup):
+    _scene, robot, pv = setup
+    q, posture = _home(robot)
+    p0, p1 = _through_the_crate(robot)
+    res = pv.preview(Path(np.array([robot.fk_ee(q), p0, p1]), v_max=0.3), q, posture, approach=1)
+    approach, drawn = res.stretches
+    assert not approach.colliding and approach.colliding_fraction == 0.0 and not approach.pairs
+    assert drawn.colliding and res.colliding_fraction > 0
+    assert drawn.colliding_fraction == pytest.approx(res.colliding_fraction)
+    assert res.colliding[1] and not res.colliding[0]
+
+
+def test_a_path_without_approach_is_one_stroke(setup):
+    _scene, robot, pv = setup
+    q, posture = _home(robot)
+    res = pv.preview(Path(np.array([robot.fk_ee(q), [0.40, 0.25, 0.50], [0.40, -0.25, 0.50]]), v_max=0.3), q, posture)
+    assert [(s.kind, s.segments) for s in res.stretches] == [("stroke", (0, 2))]
+
+
 def test_too_long_a_path_is_refused_before_running(setup):
     _scene, robot, pv = setup
     q, posture = _home(robot)

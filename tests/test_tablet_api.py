@@ -17,6 +17,7 @@ import pytest
 from starlette.testclient import TestClient
 
 from app.drawing import MAX_STROKE_POINTS, SPEED_MAX, SPEED_MIN
+from app.path_lines import CONTACT, executed_lines
 from app.server import _port_free
 from app.tablet import MAX_BODY_BYTES, TabletServer, make_tablet_app
 from app.teaching_app import TeachingApp
@@ -356,3 +357,54 @@ def test_a_path_joined_across_two_depths_runs_through_both(client, teaching):
     assert np.any(np.abs(xs - 0.36) < 1e-6) and np.any(np.abs(xs - 0.44) < 1e-6)
     _wait_idle(teaching)
     assert s["version"] == client.get("/api/settings").json()["version"]  # settings untouched
+
+
+def test_contact_on_the_approach_is_reported_as_the_approachs(client, teaching):
+    """Issue 23, item 6: the approach from the hand runs the arm into crate_left, the stroke drawn
+    after it is clear. The preview judges the two stretches apart, the executed run's contact is
+    on the approach, and only the stretches that touched are red — the pad's hits and the 3D
+    lines alike. "On the approach" is checked against the path's geometry: it descends from the
+    hand (z 0.378 m) to the stroke's start (z 0.286 m), the stroke climbs from there."""
+    _wait_idle(teaching)
+    before = client.get("/api/settings").json()
+    client.post("/api/settings", json={"plane": "vertical", "offset": 0.40, "speed": 0.1})
+    try:
+        first = _uv(client, [(-0.371 + 0.002 * k, 0.378) for k in range(3)])  # (a, b) = (−y, z)
+        assert client.post("/api/stroke", json={"points": first}).status_code == 200
+        _wait_idle(teaching)
+        stroke = _uv(client, [(0.059, 0.286 + 0.08 * k / 16) for k in range(17)])
+        j = client.post("/api/preview", json={"points": stroke}).json()
+        assert j["executable"] and j["approach"] == 1, j
+        approach, drawn = j["stretches"]
+        assert (approach["kind"], approach["segments"], drawn["kind"]) == ("approach", [0, 1], "stroke")
+        assert approach["colliding"] and any(p.endswith("|crate_left") for p in approach["collision_pairs"])
+        assert not drawn["colliding"] and drawn["colliding_fraction"] == 0.0
+        assert approach["colliding_fraction"] == pytest.approx(j["colliding_fraction"]) and j["colliding_fraction"] > 0
+        assert j["colliding"][0] == 1 and not any(j["colliding"][1:])
+
+        r = client.post("/api/stroke", json={"points": stroke})
+        assert r.status_code == 200, r.text
+        _wait_idle(teaching)
+        t = client.get("/api/pad").json()["trajectory"]
+        assert t["id"] == r.json()["id"] and t["done"] and t["completed"], t["stop_reason"]
+        assert t["predicted_stretches"]["stroke"] == 0.0 and t["predicted_stretches"]["approach"] > 0
+        result = teaching.trajectories[-1].result
+        flags = np.array(result.cycle_colliding)
+        on_approach = np.arange(len(flags)) < np.argmin(np.array(result.x_target)[:, 2])
+        assert flags.any() and not flags[~on_approach].any(), "the executed contact is on the approach"
+        assert t["actual_stretches"]["approach"] == pytest.approx(flags.sum() / len(flags))
+        assert t["actual_stretches"]["stroke"] == 0.0
+
+        # Red where it touched, and only there: the pad's hits (it draws points i0 − 1 … i1 of
+        # each range red) and the 3D view's segments are the same, and far from the whole path.
+        pad_red = np.zeros(len(flags) - 1, bool)
+        for i0, i1 in t["hits"]:
+            assert flags[i0:i1].all() and (i0 == 0 or not flags[i0 - 1]) and (i1 == len(flags) or not flags[i1])
+            pad_red[max(0, i0 - 1) : i1] = True
+        view = teaching.snapshot().trajectory
+        _, colors = executed_lines(view.executed, view.colliding)
+        red_3d = np.all(colors[:, 0] == CONTACT, axis=1)
+        assert np.array_equal(red_3d, pad_red)
+        assert 0 < red_3d.sum() < 0.5 * len(red_3d)
+    finally:
+        client.post("/api/settings", json={k: before[k] for k in ("plane", "offset", "speed")})

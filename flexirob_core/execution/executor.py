@@ -33,7 +33,11 @@ PostureSource = Callable[[np.ndarray], np.ndarray]
 
 @dataclass
 class ExecutionResult:
-    """What one executed path did. Errors in m; ``collision_pairs`` = (link, obstacle) seen."""
+    """What one executed path did. Errors in m; ``collision_pairs`` = (link, obstacle) seen.
+
+    ``errors``, ``x_actual``, ``x_target`` and ``cycle_colliding`` have one entry per outer
+    cycle of ``cycle_s`` s (12 ms; ``cycle_colliding[k]``: the arm was in contact at cycle k, the
+    path's time k · ``cycle_s``)."""
 
     errors: list[float] = field(default_factory=list)
     collided: bool = False
@@ -44,6 +48,8 @@ class ExecutionResult:
     stop_reason: str = ""
     x_actual: list[np.ndarray] = field(default_factory=list)
     x_target: list[np.ndarray] = field(default_factory=list)
+    cycle_colliding: list[bool] = field(default_factory=list)
+    cycle_s: float = 0.012
 
     @property
     def error_mean_mm(self) -> float:
@@ -95,7 +101,7 @@ class Executor:
         self.cell.interaction.execute()
         s = self.cell.backend.state()
         self.path = path
-        self.result = ExecutionResult()
+        self.result = ExecutionResult(cycle_s=self._cycle)
         self._q_cmd, self._dq_cmd = s.q.copy(), np.zeros(robot.nq)
         self._mode = JointPositionMode(q_cmd=s.q.copy(), dq_cmd=np.zeros(robot.nq))
         self.cell.interaction.execution_control = self._mode
@@ -131,6 +137,7 @@ class Executor:
         result.x_target.append(x_now_des)
         result.cycles += 1
         report = self.cell.collision
+        result.cycle_colliding.append(bool(report.in_collision))
         if report.in_collision:
             result.collided = True
             result.collision_cycles += 1

@@ -21,6 +21,13 @@ Per path segment (between consecutive path points) the preview reports:
   run's task error there exceeds ``follow_tol`` (joint limits or a singularity stop the arm
   from following exactly).
 
+A drawn path starts with the *approach*: the straight stretch from where the hand is to the
+stroke's first point (``approach`` segments, 0 or 1 from the pad). The preview judges it as a
+stretch of its own (:attr:`PreviewResult.stretches`): its segments, whether it collides or cannot
+be followed, and its share of the contact time, so that contact on the way to the stroke is not
+taken for contact on the stroke. A cycle belongs to the approach while x_des(t) lies on it
+(:func:`on_approach`).
+
 Only two of those make the path one the executor will not run (``PreviewResult.executable``
 is False): an end out of reach or below the floor (refused before it starts), or a predicted
 task error beyond the executor's ``abort_error`` (50 mm: it would stop there). A stretch that
@@ -51,6 +58,35 @@ MAX_PREVIEW_CYCLES = 10_000
 MAX_PREVIEW_POINTS = 20_000
 
 
+def on_approach(path: Path, approach: int, times: np.ndarray) -> np.ndarray:
+    """Which instants ``times`` (s) have x_des(t) on the path's first ``approach`` segments
+    (the approach from the hand to the stroke's start); bool array like ``times``."""
+    times = np.asarray(times, float)
+    if approach <= 0 or len(path.points) < 2:
+        return np.zeros(times.shape, dtype=bool)
+    end = float(path.arc_lengths[min(approach, len(path.points) - 1)])
+    arc = np.array([path.arc_length(float(t)) for t in times.reshape(-1)]).reshape(times.shape)
+    return arc < end - 1e-9
+
+
+@dataclass(frozen=True)
+class Stretch:
+    """One stretch of a previewed path: the ``approach`` from the hand or the drawn ``stroke``.
+
+    ``segments``: its path segments [first, stop); ``colliding`` / ``unreachable``: any of them
+    flagged; ``colliding_fraction``: its cycles in contact over all cycles of the path (the
+    stretches' shares add up to :attr:`PreviewResult.colliding_fraction`); ``length`` m;
+    ``pairs``: the (link, obstacle) pairs in contact on it."""
+
+    kind: str
+    segments: tuple[int, int]
+    colliding: bool
+    unreachable: bool
+    colliding_fraction: float
+    length: float
+    pairs: frozenset[tuple[str, str]] = frozenset()
+
+
 @dataclass
 class PreviewResult:
     """Per-segment flags of a previewed path (module docstring) and per-cycle measurements.
@@ -71,6 +107,13 @@ class PreviewResult:
     out_of_reach: np.ndarray | None = None
     #: The executor's abort threshold on the task error (m).
     abort_error: float = 0.05
+    #: Leading segments that are the approach from the hand (module docstring), and per cycle
+    #: whether x_des was on it.
+    approach: int = 0
+    cycle_on_approach: np.ndarray | None = None
+    #: Pairs in contact on the approach and on the stroke.
+    approach_pairs: set[tuple[str, str]] = field(default_factory=set)
+    stroke_pairs: set[tuple[str, str]] = field(default_factory=set)
 
     @property
     def colliding_fraction(self) -> float:
@@ -87,6 +130,35 @@ class PreviewResult:
     def max_error(self) -> float:
         """The largest predicted task error ‖x_des − x‖ over the run (m)."""
         return float(self.cycle_errors.max()) if len(self.cycle_errors) else 0.0
+
+    @property
+    def stretches(self) -> list[Stretch]:
+        """The approach (if the path has one) and the stroke, each judged on its own."""
+        n_seg = len(self.colliding)
+        k = min(max(self.approach, 0), n_seg)
+        n_cyc = len(self.cycle_colliding)
+        on = self.cycle_on_approach if self.cycle_on_approach is not None else np.zeros(n_cyc, dtype=bool)
+        seg_len = np.linalg.norm(np.diff(self.points, axis=0), axis=1) if len(self.points) > 1 else np.zeros(0)
+        out = []
+        for kind, lo, hi, cycles, pairs in (
+            ("approach", 0, k, on, self.approach_pairs),
+            ("stroke", k, n_seg, ~on, self.stroke_pairs),
+        ):
+            if hi <= lo:
+                continue
+            share = float(np.count_nonzero(self.cycle_colliding & cycles)) / n_cyc if n_cyc else 0.0
+            out.append(
+                Stretch(
+                    kind,
+                    (lo, hi),
+                    bool(self.colliding[lo:hi].any()),
+                    bool(self.unreachable[lo:hi].any()),
+                    share,
+                    float(seg_len[lo:hi].sum()),
+                    frozenset(pairs),
+                )
+            )
+        return out
 
     @property
     def executable(self) -> bool:
@@ -125,8 +197,10 @@ class Previewer:
         q_start: np.ndarray,
         posture: PostureSource,
         reset_posture: Callable[[], None] | None = None,
+        approach: int = 0,
     ) -> PreviewResult:
-        """Run ``path`` kinematically from ``q_start`` with ``posture`` as the q_des source."""
+        """Run ``path`` kinematically from ``q_start`` with ``posture`` as the q_des source;
+        its first ``approach`` segments are the approach from the hand (module docstring)."""
         cycle = self.controller.gains.cycle_s
         n_cycles = int(np.ceil(path.duration / cycle)) + 1
         if n_cycles > MAX_PREVIEW_CYCLES:
@@ -144,6 +218,8 @@ class Previewer:
         hits = np.zeros(n_cycles, dtype=bool)
         arc = np.zeros(n_cycles)
         pairs: set[tuple[str, str]] = set()
+        on_appr = on_approach(path, approach, np.arange(n_cycles) * cycle)
+        stretch_pairs: tuple[set[tuple[str, str]], set[tuple[str, str]]] = (set(), set())
         for k in range(n_cycles):
             t = k * cycle
             x_des, _ = path.sample(t)
@@ -153,6 +229,7 @@ class Previewer:
             if report.in_collision:
                 hits[k] = True
                 pairs.update(report.pairs)
+                stretch_pairs[0 if on_appr[k] else 1].update(report.pairs)
             _, dx_mid = path.sample(t + 0.5 * cycle)
             x_next, _ = path.sample(t + cycle)
             q_des = np.asarray(posture(x_next), float)
@@ -171,6 +248,10 @@ class Previewer:
             duration=path.duration,
             out_of_reach=out_of_reach,
             abort_error=self.abort_error,
+            approach=max(0, min(int(approach), len(path.points) - 1)),
+            cycle_on_approach=on_appr,
+            approach_pairs=stretch_pairs[0],
+            stroke_pairs=stretch_pairs[1],
         )
 
     def _per_segment(

@@ -143,6 +143,29 @@ def test_landscape_pad_shows_the_work_cell(browser, server):
         page.context.close()
 
 
+@pytest.mark.parametrize("width, height", [(1280, 800), (390, 844)])
+def test_a_message_does_not_move_the_pad(browser, server, width, height):
+    """The message line's space is kept: the canvas (and so the drawing on it) stays where it was
+    when a message appears, also one that wraps over several lines on a phone."""
+    page = open_pad(browser, server["srv"], width, height)
+    try:
+        msg = page.locator("#msg")
+        page.wait_for_function("() => document.getElementById('msg').textContent === ''", timeout=10_000)
+        before = page.locator("#pad").bounding_box()
+        page.locator("#join").tap()  # says what Join does, in one long sentence
+        page.wait_for_function("() => document.getElementById('msg').textContent.startsWith('Join on')", timeout=5000)
+        after = page.locator("#pad").bounding_box()
+        shown = msg.bounding_box()
+        assert after == before, (before, after)
+        assert shown["height"] > 10 and shown["y"] + shown["height"] <= height + 0.5, shown  # visible, on screen
+        shot(page, f"pad_message_{width}x{height}")
+        page.locator("#join").tap()  # back to Join: off
+        page.wait_for_function("() => document.getElementById('msg').textContent.startsWith('Join off')", timeout=5000)
+        assert page.locator("#pad").bounding_box() == before
+    finally:
+        page.context.close()
+
+
 def test_every_pad_shows_the_same_settings(browser, server):
     srv = server["srv"]
     tablet = open_pad(browser, srv, 1024, 768)
