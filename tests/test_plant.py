@@ -100,19 +100,26 @@ def test_spring_handle_force_is_capped():
     assert f == pytest.approx([3.0, -2.0, 0.0])
 
 
-def test_stepping_headless_vs_paced(lwr):
-    """Headless the plant runs ahead of the wall clock; paced it never does."""
+def test_stepping_headless_vs_paced(lwr, monkeypatch):
+    """Headless the plant never waits for the wall clock; paced it never runs ahead of it.
+
+    (Counted, not timed against each other: on a loaded machine the headless run can take longer
+    than the paced one.)"""
+    from flexirob_core.robot import pacing
+
+    waits: list[float] = []
+    real_wait = pacing.WallClockPacer.wait
+    monkeypatch.setattr(pacing.WallClockPacer, "wait", lambda self, t: (waits.append(t), real_wait(self, t))[1])
     fast = PybulletPlant(lwr.spec, q0=lwr.home)
     paced = PybulletPlant(lwr.spec, q0=lwr.home, realtime=True)
     mode = GravityCompensation()
+    run(fast, lwr, mode, 0.2)
+    assert waits == []  # headless: never paced
     t0 = time.perf_counter()
     run(paced, lwr, mode, 0.2)
     paced_wall = time.perf_counter() - t0
-    assert paced_wall >= 0.2 - 2e-3  # pacing: never ahead of real time
-    t0 = time.perf_counter()
-    run(fast, lwr, mode, 0.2)
-    fast_wall = time.perf_counter() - t0
-    assert fast_wall < paced_wall
+    assert paced_wall >= 0.2 - 2e-3  # pacing: never ahead of real time (a lower bound holds under any load)
+    assert len(waits) == 200 and waits == sorted(waits)  # one wait per 1 ms step, in time order
     fast.close()
     paced.close()
 
