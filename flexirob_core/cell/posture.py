@@ -97,10 +97,13 @@ def constraint_problems(robot: RobotModel, q: np.ndarray, constraint: PostureCon
     Same tests as :func:`constraint_satisfied`, e.g. ["the elbow is at 0.52 m, above 0.45 m"]."""
     out = []
     z = float(robot.elbow_position(q)[2])
+    # In cm above/below the bound: "0.50 m, above 0.50 m" said nothing when 4 mm too high.
     if constraint.elbow_z_max is not None and z > constraint.elbow_z_max:
-        out.append(f"the elbow is at {z:.2f} m, above {constraint.elbow_z_max:.2f} m")
+        over = max(1, round(100 * (z - constraint.elbow_z_max)))
+        out.append(f"the elbow is {over} cm too high (at {z:.2f} m, above {constraint.elbow_z_max:.2f} m)")
     if constraint.elbow_z_min is not None and z < constraint.elbow_z_min:
-        out.append(f"the elbow is at {z:.2f} m, below {constraint.elbow_z_min:.2f} m")
+        under = max(1, round(100 * (constraint.elbow_z_min - z)))
+        out.append(f"the elbow is {under} cm too low (at {z:.2f} m, below {constraint.elbow_z_min:.2f} m)")
     if constraint.elbow is not None:
         now = elbow_configuration(robot, q)
         if constraint.elbow not in now:
