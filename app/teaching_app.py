@@ -58,7 +58,7 @@ from flexirob_core.persistence.session import Session
 from flexirob_core.persistence.stream import StateStream
 from flexirob_core.teaching.events import Event
 from flexirob_core.teaching.interaction_controller import CommandRefused, InteractionThresholds, Mode
-from flexirob_core.teaching.recorder import AreaRecord, Recorder
+from flexirob_core.teaching.recorder import AreaRecord, Recorder, undertrained_areas
 
 from .drag_trace import DragTrace
 from .drawing import DrawingSettings, stroke_task_path
@@ -1083,6 +1083,7 @@ class TeachingApp:
                 rec = self._live_cell().recorder
                 x, q, _ = rec.dataset()
                 flagged = sum(len(a) for a in rec.areas) - len(x)
+                undertrained = undertrained_areas(rec.areas)
             if len(x) == 0:
                 raise AppError(
                     "teach an area first (finish it when its samples look right)"
@@ -1108,6 +1109,8 @@ class TeachingApp:
                 raise AppError(str(refused))
         threading.Thread(target=self._watch_training, args=(worker,), name="flexirob-train-watch", daemon=True).start()
         self.say(f"training {self.learner_name} on {len(x)} samples in the background")
+        for warning in undertrained:  # the network would carry another area's posture there
+            self.say(f"{warning}: the network will hardly learn its posture — discard it and teach it again")
 
     def cancel_training(self) -> None:
         with self._lock:

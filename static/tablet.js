@@ -168,7 +168,7 @@
       const ap = (preview.stretches || []).find((s) => s.kind === "approach");
       if (ap && P.length > 1) {
         const m = [(P[0][0] + P[1][0]) / 2, (P[0][1] + P[1][1]) / 2];
-        label(ap.colliding ? "approach · contact" : "approach", m[0], m[1] + 0.012, ap.colliding ? C.colliding : C.approach, "center");
+        label(ap.colliding ? "approach · contact" : "approach", m[0], m[1] + 0.03, ap.colliding ? C.colliding : C.approach, "center");
       }
     } else {
       // Strokes drawn on the other plane kind are not shown here (the preview shows the whole path).
@@ -211,7 +211,7 @@
     $("legend").innerHTML = `<i style="background:${C.clear}"></i>clear<i style="background:${C.colliding}"></i>contact` +
       `<i style="background:${C.approach}"></i>approach from the hand (dashed)` +
       `<i style="background:${C.unreachable}"></i>out of reach / inexact<i style="background:${C.obstacleSection}"></i>obstacle cut` +
-      `<i style="background:${C.obstacleSilhouette}"></i>obstacle off the plane · dashed: not on this plane`;
+      `<i style="background:${C.obstacleSilhouette}"></i>obstacle off the plane · dashed outline: not on this plane`;
   }
   function updateSend() {
     $("send").disabled = !(preview && preview.executable && strokes.length) || !!(live && live.executing);

@@ -263,3 +263,33 @@ def test_flags_and_undo_survive_the_journal(tmp_path):
     assert recovered.areas[0].equals(area)
     with pytest.raises(SessionError, match="exists already"):
         rec.restore_area(area)
+
+
+def test_an_area_training_would_barely_see_is_named():
+    """Issue 23, item 5: an area whose samples are (nearly) all flagged leaves the network to carry
+    the other area's posture there; training says so, with the counts."""
+    from flexirob_core.teaching.recorder import COLLIDING, MIN_TRAINED_SAMPLES, OUTSIDE_AREA, undertrained_areas
+
+    def area(name: str, flags: list[int]) -> AreaRecord:
+        n = len(flags)
+        return AreaRecord(
+            name,
+            Q0,
+            np.arange(n) * 0.1,
+            np.zeros((n, 3)),
+            np.tile(Q0, (n, 1)),
+            np.zeros((n, 7)),
+            np.zeros((n, 3)),
+            np.array(flags, np.uint8),
+        )
+
+    good = area("right", [0] * 150 + [COLLIDING] * 30)
+    colliding = area("left", [COLLIDING] * 178 + [0] * 3)
+    half = area("middle", [0] * 60 + [OUTSIDE_AREA] * 40 + [COLLIDING] * 30)  # 60 of 130: under half
+    small = area("small", [0] * (MIN_TRAINED_SAMPLES - 1))
+    assert undertrained_areas([good]) == []
+    assert undertrained_areas([good, colliding, half, small]) == [
+        "area 'left': only 3 of 181 samples are trained on (flagged: 178 while colliding)",
+        "area 'middle': only 60 of 130 samples are trained on (flagged: 40 outside the box, 30 while colliding)",
+        f"area 'small': only {MIN_TRAINED_SAMPLES - 1} of {MIN_TRAINED_SAMPLES - 1} samples are trained on",
+    ]

@@ -220,6 +220,30 @@ def concat_areas(
     return x, q, idx
 
 
+#: An area with fewer clean samples than this, or fewer than half its samples clean, gives the
+#: network too little to learn its posture from (a taught helix yields 150–300).
+MIN_TRAINED_SAMPLES = 30
+
+
+def undertrained_areas(areas: Sequence[AreaRecord]) -> list[str]:
+    """Per finished area that training would barely see, what to say (``MIN_TRAINED_SAMPLES``):
+    e.g. "area 'left': only 3 of 181 samples are trained on (flagged: 178 while colliding)". Without its
+    samples the network carries another area's posture there."""
+    out = []
+    for a in areas:
+        n, k = len(a), int(np.count_nonzero(a.clean))
+        if n and (k < MIN_TRAINED_SAMPLES or 2 * k < n):
+            why = ", ".join(
+                f"{c} {w}"
+                for w, c in (("outside the box", a.outside_count), ("while colliding", a.colliding_count))
+                if c
+            )
+            out.append(
+                f"area {a.name!r}: only {k} of {n} samples are trained on" + (f" (flagged: {why})" if why else "")
+            )
+    return out
+
+
 class RecordingJournal(Protocol):
     """What the recorder needs from a journal (implemented by ``SessionJournal``)."""
 
