@@ -97,3 +97,26 @@ def test_bad_files_and_values(dataset, tmp_path, capsys):
     assert "shape" in _one_line_error(
         capsys, ["predict", out, str(tmp_path / "x2.npz"), "--out", str(tmp_path / "q.npz")]
     )
+
+
+def test_an_unmarked_dataset_trains_the_same_model_as_a_marked_one(dataset, capsys):
+    """Issue 27: a dataset without joint_convention is today's convention (the shipped URDF's), so
+    the same x, q train the same model marked or not; the note says how to mark an old file."""
+    d, x, q = dataset
+    np.savez(d / "unmarked.npz", x=x, q=q)
+    models = {}
+    for name in ("ds", "unmarked"):
+        capsys.readouterr()
+        out = d / f"same-{name}.npz"
+        assert main(["train", str(d / f"{name}.npz"), "--learner", "esn-ridge", "--out", str(out), "--quiet"]) == 0
+        err = capsys.readouterr().err
+        models[name] = out
+        if name == "unmarked":
+            assert "no joint_convention" in err and "joint_convention = 'legacy'" in err
+        else:
+            assert "joint_convention" not in err
+    assert main(["predict", str(models["ds"]), str(d / "in.npz"), "--out", str(d / "p1.npz")]) == 0
+    assert main(["predict", str(models["unmarked"]), str(d / "in.npz"), "--out", str(d / "p2.npz")]) == 0
+    with np.load(d / "p1.npz") as a, np.load(d / "p2.npz") as b:
+        assert np.array_equal(a["q"], b["q"])
+        assert np.degrees(np.abs(a["q"] - q[::7])).mean() < 10.0  # not A2, A6 negated

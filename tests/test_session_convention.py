@@ -192,12 +192,18 @@ def test_a_legacy_model_file_loads_converted(legacy, tmp_path):
 
 def test_dataset_files_name_their_convention(legacy, tmp_path):
     x, q = legacy["x"], legacy["q"]
-    np.savez(tmp_path / "old.npz", x=x, q=q * S)
+    np.savez(tmp_path / "old.npz", x=x, q=q * S, joint_convention=np.array("legacy"))
     old = load_dataset(tmp_path / "old.npz")
     assert np.array_equal(old.q, q) and len(old.notes) == 1 and "legacy" in old.notes[0]
     np.savez(tmp_path / "new.npz", x=x, q=q, joint_convention=np.array("lwr4-public"))
     new = load_dataset(tmp_path / "new.npz")
     assert np.array_equal(new.q, q) and new.notes == ()
+    # Unmarked (issue 27): today's convention, as written from the shipped URDF; the note says
+    # how to mark an old file.
+    np.savez(tmp_path / "unmarked.npz", x=x, q=q)
+    unmarked = load_dataset(tmp_path / "unmarked.npz")
+    assert np.array_equal(unmarked.q, q) and len(unmarked.notes) == 1
+    assert "today's LWR convention" in unmarked.notes[0] and "joint_convention = 'legacy'" in unmarked.notes[0]
     np.savez(tmp_path / "bad.npz", x=x, q=q, joint_convention=np.array("mirrored"))
     with pytest.raises(DatasetError, match="joint_convention 'mirrored' is unknown"):
         load_dataset(tmp_path / "bad.npz")

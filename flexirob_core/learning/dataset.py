@@ -4,10 +4,12 @@ Formats:
 
 * ``.npz`` (read with ``allow_pickle=False``): arrays ``x`` (n×3), ``q`` (n×7) and optionally an
   integer ``area`` (n,) and a 0-d string ``joint_convention`` (≤ 32 characters): ``"lwr4-public"``
-  (the LWR IV's signs today, :mod:`flexirob_core.robot.joint_convention`) or ``"legacy"``. A file
-  without it was written before the convention changed: its q is converted on load (A2, A6
-  negated) and :attr:`Dataset.notes` says so. Write ``joint_convention="lwr4-public"`` with data
-  from other LWR tooling, which uses today's signs.
+  (the LWR IV's signs today — the URDF that ships, other LWR tooling,
+  :mod:`flexirob_core.robot.joint_convention`) or ``"legacy"`` (A2, A6 about +y, files written
+  by flexirob before 0.3.0: q converted on load, A2 and A6 negated). A file *without* it is read
+  in today's convention, as written from the shipped URDF (since 0.3.0; it was read as legacy
+  before), and :attr:`Dataset.notes` says how to mark an old file ``joint_convention = "legacy"``.
+  Sessions are another matter: they migrate by their own manifest (persistence/session.py).
 * anything else is handed to ``flexirob_core.persistence.session.load_training_data(path)`` if that function
   exists (session files), which must return ``(x, q, area_or_None)``; otherwise it is rejected.
 
@@ -27,7 +29,12 @@ from flexirob_core import limits
 from flexirob_core.errors import DatasetError, JointConventionError
 from flexirob_core.learning.base import validate_dataset
 from flexirob_core.persistence.safe_zip import NpyHeader, read_npz
-from flexirob_core.robot.joint_convention import LEGACY_CONVENTION, check_convention, legacy_to_public
+from flexirob_core.robot.joint_convention import (
+    JOINT_CONVENTION,
+    LEGACY_CONVENTION,
+    check_convention,
+    legacy_to_public,
+)
 
 #: The optional name of the joint-convention entry of a dataset .npz, and its longest value.
 CONVENTION_KEY = "joint_convention"
@@ -76,9 +83,11 @@ def load_dataset(path: str | Path) -> Dataset:
     if p.suffix.lower() == ".npz":
         x, q, area, convention = _read_npz_dataset(p)
         data = make_dataset(x, q, area, str(p))
+        if convention is None:
+            return Dataset(data.x, data.q, data.area, (unmarked_note(p),))
         if convention != LEGACY_CONVENTION:
             return data
-        note = f"{p}: no joint_convention: q read as the legacy LWR convention and converted (A2, A6 negated)"
+        note = f"{p}: joint_convention = {LEGACY_CONVENTION!r}: q converted to today's LWR convention (A2, A6 negated)"
         return Dataset(data.x, legacy_to_public(data.q), data.area, (note,))
     loader = _session_loader()
     if loader is None:
@@ -87,13 +96,23 @@ def load_dataset(path: str | Path) -> Dataset:
     return make_dataset(x, q, area, str(p))
 
 
+def unmarked_note(p: Path | str) -> str:
+    """The note of a dataset without ``joint_convention``: how it was read, how to mark an old file."""
+    return (
+        f"{p}: no joint_convention: q read in today's LWR convention ({JOINT_CONVENTION!r}, the URDF that ships). "
+        f"A file written by flexirob before 0.3.0 is in the old one: mark it with "
+        f"joint_convention = {LEGACY_CONVENTION!r} (np.savez(..., joint_convention=np.array({LEGACY_CONVENTION!r}))) "
+        f"and its A2, A6 are converted on load"
+    )
+
+
 #: Row width of each dataset array (None: a vector (n,)).
 _COLUMNS = {"x": 3, "q": 7, "area": None}
 
 
-def _read_npz_dataset(p: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str]:
-    """x, q, the optional area and the joint convention of a dataset .npz; shapes checked on the
-    .npy headers first."""
+def _read_npz_dataset(p: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str | None]:
+    """x, q, the optional area and the joint convention (None: not given) of a dataset .npz;
+    shapes checked on the .npy headers first."""
     try:
         f = open(p, "rb")  # closed by the with below
     except OSError as exc:
@@ -143,7 +162,7 @@ def _read_npz_dataset(p: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray | Non
         raise DatasetError(f"{p}: not a dataset (missing array {', '.join(missing)}; has {names})")
     try:
         tag = arrays.get(CONVENTION_KEY)
-        convention = check_convention(None if tag is None else str(tag), str(p))
+        convention = None if tag is None else check_convention(str(tag), str(p))
     except JointConventionError as exc:
         raise DatasetError(str(exc)) from None
     return arrays["x"], arrays["q"], arrays.get("area"), convention

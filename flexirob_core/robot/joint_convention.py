@@ -23,7 +23,8 @@ from flexirob_core.errors import JointConventionError
 
 #: The convention of the project's URDF and of every file it writes.
 JOINT_CONVENTION = "lwr4-public"
-#: Files without a ``joint_convention`` field were written in this one.
+#: Sessions and model files without a ``joint_convention`` field were written in this one (a
+#: dataset .npz without it is read in :data:`JOINT_CONVENTION`; ``"legacy"`` marks an old one).
 LEGACY_CONVENTION = "legacy"
 KNOWN_CONVENTIONS = (JOINT_CONVENTION, LEGACY_CONVENTION)
 #: 0-based indices of the joints whose sign differs between the two (A2, A6).
@@ -34,7 +35,8 @@ LEGACY_SIGNS = np.array([1.0, -1.0, 1.0, 1.0, 1.0, -1.0, 1.0])
 
 
 def check_convention(value: object, where: str) -> str:
-    """The convention named by a file's field (None: the legacy one); else JointConventionError."""
+    """The convention named by a session's or model file's field (None: the legacy one); else
+    JointConventionError. (A dataset without the field is read in today's: learning/dataset.py.)"""
     if value is None:
         return LEGACY_CONVENTION
     if not isinstance(value, str) or value not in KNOWN_CONVENTIONS:
