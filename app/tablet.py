@@ -139,6 +139,46 @@ async def read_json(request: Request) -> dict:
     return data
 
 
+#: The optional fields of a stroke or preview request beside its points / segments, and their JSON types.
+STROKE_FIELDS: dict[str, str] = {
+    "settings_version": "an integer",
+    "plane": "a string",
+    "speed": "a number",
+    "offset": "a number",
+}
+
+
+def _json_type(v: object) -> str:
+    if v is None:
+        return "null"
+    return {
+        bool: "a boolean",
+        int: "an integer",
+        float: "a number",
+        str: "a string",
+        list: "a list",
+        dict: "an object",
+    }.get(type(v), type(v).__name__)
+
+
+def check_stroke_fields(data: dict) -> None:
+    """Raise BadRequest(400) naming the first of :data:`STROKE_FIELDS` whose value has the wrong
+    JSON type (null included): such a stroke is malformed, not drawn under other settings."""
+    for field, want in STROKE_FIELDS.items():
+        if field not in data:
+            continue
+        v = data[field]
+        if want == "a string":
+            ok = isinstance(v, str)
+        elif want == "an integer":
+            ok = isinstance(v, int) and not isinstance(v, bool)
+        else:
+            ok = isinstance(v, int | float) and not isinstance(v, bool)
+        if not ok:
+            shown = json.dumps(v)[:40] if isinstance(v, str | int | float) else ""
+            raise BadRequest(400, f"bad stroke: field {field!r} must be {want}, got {_json_type(v)} {shown}".rstrip())
+
+
 def _error(status: int, message: str) -> JSONResponse:
     return JSONResponse({"ok": False, "error": message}, status_code=status, headers=NO_STORE)
 
@@ -232,7 +272,11 @@ def make_tablet_app(app, settings: DrawingSettings | None = None, on_preview: Pr
 
     def planned(data: dict):
         """The stroke's path; BadRequest if it is not acceptable. ``segments`` (strokes each on
-        its own plane and offset) or ``points`` (one stroke under the current settings)."""
+        its own plane and offset) or ``points`` (one stroke under the current settings).
+
+        A field of the wrong type (or null) is a 400 naming the field; 409 is only for a stroke
+        drawn under other drawing settings than the current ones."""
+        check_stroke_fields(data)
         if "segments" in data:
             s = current_settings()
             snap = s.to_json()

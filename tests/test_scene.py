@@ -181,3 +181,45 @@ def test_cli_show(capsys: pytest.CaptureFixture[str]) -> None:
 def test_cli_show_unknown(capsys: pytest.CaptureFixture[str]) -> None:
     assert app.cli.main(["scenes", "show", "E"]) == 1
     assert "unknown scene 'E'" in capsys.readouterr().err
+
+
+def _scene_with(tmp_path: Path, name: str, extra: str) -> Path:
+    """Scene A's file with ``extra`` TOML inserted before its first table (top-level keys)."""
+    text = scene_path("A").read_text()
+    head, sep, rest = text.partition("[table]")
+    path = tmp_path / name
+    path.write_text(head + extra + "\n" + sep + rest)
+    return path
+
+
+def test_cli_validate_warns_like_the_tools_on_a_colliding_start(tmp_path: Path, capsys) -> None:
+    """Issue 27: a start_q that collides is a warning, not a refusal — serve (TeachingApp._start_q
+    says collision_free_start's note) and teach start collision-free and print the same words."""
+    from flexirob_core.cell.posture import collision_free_start
+    from flexirob_core.robot.model import RobotModel
+
+    path = _scene_with(tmp_path, "folded.toml", "start_q = [0.0, -1.9, 0.0, 1.2, 0.0, 0.0, 0.0]")
+    scene = load_scene(path)
+    _, note = collision_free_start(RobotModel.lwr(), scene)
+    assert note is not None and "start_q" in note and "home posture instead" in note
+    assert app.cli.main(["scenes", "validate", str(path)]) == 0
+    out, err = capsys.readouterr()
+    assert out.splitlines() == [f"{path}: ok, with a warning: {note}"] and err == ""
+    # flexirob teach says the same (its tutor starts at the home posture)
+    from app.cli.teach import start_warning
+
+    said: list[str] = []
+    start_warning(scene, said.append)
+    assert said == [note]
+
+
+def test_cli_validate_refuses_a_scene_without_a_collision_free_start(tmp_path: Path, capsys) -> None:
+    """A box around the shoulder: every posture collides, so the tools cannot start free either."""
+    path = _scene_with(tmp_path, "walled.toml", "")
+    text = path.read_text() + (
+        '\n[[obstacles]]\nname = "wall"\nshape = "box"\nposition = [0.0, 0.0, 0.3105]\nsize = [0.2, 0.2, 0.2]\n'
+    )
+    path.write_text(text)
+    assert app.cli.main(["scenes", "validate", str(path)]) == 1
+    out, err = capsys.readouterr()
+    assert out == "" and "no collision-free posture to start from" in err

@@ -160,6 +160,44 @@ def test_stale_settings_and_busy_robot_are_409_and_not_trajectories(client, teac
     assert len(t["trail"]) == t["cycles"] > 10
 
 
+@pytest.mark.parametrize(
+    "field, value, words",
+    [
+        ("speed", "fast", "field 'speed' must be a number, got a string"),
+        ("speed", None, "field 'speed' must be a number, got null"),
+        ("speed", True, "field 'speed' must be a number, got a boolean"),
+        ("offset", [0.3], "field 'offset' must be a number, got a list"),
+        ("plane", 3, "field 'plane' must be a string, got an integer"),
+        ("plane", None, "field 'plane' must be a string, got null"),
+        ("settings_version", "7", "field 'settings_version' must be an integer, got a string"),
+        ("settings_version", 1.5, "field 'settings_version' must be an integer, got a number"),
+    ],
+)
+@pytest.mark.parametrize("endpoint", ["/api/stroke", "/api/preview"])
+def test_a_field_of_the_wrong_type_is_400_naming_it_not_409(client, teaching, endpoint, field, value, words):
+    """Issue 27: a malformed stroke is a bad request (400, the field named), not a settings
+    change (409 "draw again"); nothing is kept."""
+    _wait_idle(teaching)
+    n = len(teaching.trajectories)
+    pts = _uv(client, [(-0.10 + 0.2 * k / 10, 0.50) for k in range(11)])
+    r = client.post(endpoint, json={"points": pts, field: value})
+    assert r.status_code == 400, r.text
+    assert words in r.json()["error"] and "settings changed" not in r.json()["error"]
+    assert len(teaching.trajectories) == n
+
+
+def test_only_a_real_settings_change_is_409(client, teaching):
+    _wait_idle(teaching)
+    s = client.get("/api/settings").json()
+    pts = _uv(client, [(-0.10 + 0.2 * k / 10, 0.50) for k in range(11)])
+    other = SPEED_MIN if s["speed"] != SPEED_MIN else SPEED_MAX
+    for change in ({"speed": other}, {"plane": "horizontal" if s["plane"] != "horizontal" else "vertical"}):
+        r = client.post("/api/preview", json={"points": pts, **change})
+        assert r.status_code == 409 and "settings changed" in r.json()["error"], (change, r.text)
+    r = client.post("/api/preview", json={"points": pts, "speed": s["speed"], "settings_version": s["version"]})
+    assert r.status_code == 200, r.text
+
+
 def _rss_mb() -> float:
     with open("/proc/self/status") as f:
         for line in f:

@@ -17,7 +17,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sub.required = True
     ls = sub.add_parser("list", help="the shipped scenes (A, B, C, D, D*)")
     ls.set_defaults(func=_list)
-    val = sub.add_parser("validate", help="check scene files; one line per problem")
+    val = sub.add_parser(
+        "validate",
+        help="check scene files; one line per problem (a colliding start posture is a warning: "
+        "the tools start collision-free)",
+    )
     val.add_argument("paths", nargs="+", metavar="PATH")
     val.set_defaults(func=_validate)
     show = sub.add_parser("show", help="a readable summary of one scene")
@@ -33,20 +37,23 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _validate(args: argparse.Namespace) -> int:
+    """Exit 1 if a file is invalid or no collision-free start posture exists. A start posture
+    that collides is a warning — the same words ``flexirob serve`` and ``teach`` print, as they
+    start collision-free instead (:func:`~flexirob_core.cell.posture.collision_free_start`)."""
     failed = False
     for path in args.paths:
         try:
             scene = load_scene(path)
-            # The robot must not start inside an obstacle (needs the robot model and FCL).
-            from flexirob_core.cell.posture import start_posture
+            # The robot must be able to start outside every obstacle (needs the robot model and FCL).
+            from flexirob_core.cell.posture import collision_free_start
             from flexirob_core.robot.model import RobotModel
 
-            start_posture(RobotModel.lwr(), scene)
+            _, note = collision_free_start(RobotModel.lwr(), scene)
         except SceneError as exc:
             failed = True
             print(str(exc), file=sys.stderr)
         else:
-            print(f"{path}: ok")
+            print(f"{path}: ok" if note is None else f"{path}: ok, with a warning: {note}")
     return 1 if failed else 0
 
 

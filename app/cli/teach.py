@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from flexirob_core.cell.scene import load_scene, scene_path
 from flexirob_core.persistence.session import save_session
 
@@ -19,6 +21,23 @@ def resolve_scene(text: str):
     return load_scene(scene_path(text))
 
 
+def start_warning(scene, say) -> None:
+    """Say that the scene's start posture collides, in the words of ``serve`` and ``scenes
+    validate`` (the tutor starts at the home posture; teaching collisions are not counted)."""
+    from flexirob_core.cell.posture import collision_free_start
+    from flexirob_core.errors import SceneError
+    from flexirob_core.robot.model import RobotModel
+
+    robot = RobotModel.lwr()
+    try:
+        q, note = collision_free_start(robot, scene)
+    except SceneError as exc:  # home collides too: the tutor pulls the arm out of it
+        say(f"{exc} — the tutor starts at the home posture")
+        return
+    if note is not None:  # the tutor always starts at home, the browser tool where the note says
+        say(note if np.array_equal(q, robot.home) else f"{note.split(' — ')[0]} — the tutor starts at the home posture")
+
+
 def run(args) -> int:
     from flexirob_core.evaluation.pipeline import teach
 
@@ -28,6 +47,7 @@ def run(args) -> int:
     seed = parse_int("--seed", args.seed, 0) or 0
     scene = resolve_scene(args.scene)
     say = (lambda m: None) if args.quiet else (lambda m: print(f"teach: {m}", file=sys.stderr, flush=True))
+    start_warning(scene, say)
     session = teach(scene, seed=seed, progress=say)
     save_session(session, out)
     counts = " + ".join(f"{a.name} {len(a)}" for a in session.areas)
