@@ -15,10 +15,12 @@ from flexirob_core.persistence.session import Session, save_session
 
 mcap_reader = pytest.importorskip("mcap.reader")
 mcap_protobuf = pytest.importorskip("mcap_protobuf.decoder")
+mcap_ros2 = pytest.importorskip("mcap_ros2.decoder")
 
 STREAM_TOPICS = {
-    "/joint_states": "foxglove.JointStates",
+    "/joint_states": "sensor_msgs/msg/JointState",
     "/tf": "foxglove.FrameTransforms",
+    "/tf_static": "foxglove.FrameTransforms",
     "/hand/pose": "foxglove.PoseInFrame",
     "/elbow/pose": "foxglove.PoseInFrame",
     "/interaction/forces": "foxglove.SceneUpdate",
@@ -33,6 +35,7 @@ ALWAYS = {
     "/robot": "foxglove.SceneUpdate",
     "/events": "foxglove.Log",
     "/samples": "foxglove.PointCloud",
+    "/robot_description": "std_msgs/msg/String",
 }
 
 
@@ -47,7 +50,9 @@ def read_mcap(path):
     """{topic: (schema name, [(log_time, decoded message)])} via the mcap reader."""
     out: dict[str, tuple[str, list]] = {}
     with open(path, "rb") as f:
-        reader = mcap_reader.make_reader(f, decoder_factories=[mcap_protobuf.DecoderFactory()])
+        reader = mcap_reader.make_reader(
+            f, decoder_factories=[mcap_protobuf.DecoderFactory(), mcap_ros2.DecoderFactory()]
+        )
         for schema, channel, message, decoded in reader.iter_decoded_messages():
             out.setdefault(channel.topic, (schema.name, []))[1].append((message.log_time, decoded))
     return out
@@ -76,15 +81,34 @@ def test_mcap_topics_counts_times_and_transforms(recorded, tmp_path):
     assert {t: len(m) for t, (_, m) in topics.items()} == report.counts
     base = time_base_ns(session)
     expected_ns = [base + int(round(float(t) * 1e9)) for t in s.t]
-    for topic in ("/joint_states", "/tf", "/hand/pose", "/interaction/forces"):
+    for topic in ("/joint_states", "/tf", "/hand/pose", "/elbow/pose"):
         assert [ns for ns, _ in topics[topic][1]] == expected_ns, topic
+    # The file is in log-time order (what players stream best).
+    with open(tmp_path / "s.mcap", "rb") as f:
+        times = [m.log_time for _, _, m in mcap_reader.make_reader(f).iter_messages(log_time_order=False)]
+    assert times == sorted(times)
     js = topics["/joint_states"][1]
-    assert [j.name for j in js[0][1].joints] == list(s.joint_names)
-    assert np.array_equal([j.position for j in js[-1][1].joints], s.columns["q"][-1].astype(float))
-    # Compose /tf from world to each frame and compare with our forward kinematics.
+    assert list(js[0][1].name) == list(s.joint_names)
+    assert np.array_equal(js[-1][1].position, s.columns["q"][-1].astype(float))
+    assert np.array_equal(js[-1][1].velocity, s.columns["dq"][-1].astype(float))
+    assert (js[-1][1].header.stamp.sec, js[-1][1].header.stamp.nanosec) == divmod(expected_ns[-1], 1_000_000_000)
+    # /tf_static: the fixed frames once; /tf: only the moving ones, every row.
+    ((static_ns, static),) = topics["/tf_static"][1]
+    assert static_ns == expected_ns[0]
+    fixed = {t.child_frame_id: t for t in static.transforms}
+    assert set(fixed) == {"lwr_link_0", "lwr_flange", "hand"}
+    moving = {t.child_frame_id for t in topics["/tf"][1][0][1].transforms}
+    assert moving == {f"lwr_link_{k}" for k in range(1, 8)}
+    assert not moving & set(fixed)
+    # Compose /tf_static + /tf from world to each frame and compare with our forward kinematics.
     robot = cell.robot
     for i in range(0, len(s), 29):
-        tf = {t.child_frame_id: t for t in topics["/tf"][1][i][1].transforms}
+        tf = dict(fixed)
+        tf.update({t.child_frame_id: t for t in topics["/tf"][1][i][1].transforms})
+        assert all(
+            t.timestamp.seconds * 1_000_000_000 + t.timestamp.nanos == expected_ns[i]
+            for t in topics["/tf"][1][i][1].transforms
+        )
         assert tf["lwr_link_0"].parent_frame_id == "world"
         q = s.columns["q"][i].astype(float)
         for frame, (p_fk, R_fk) in robot.link_poses(q).items():
@@ -100,12 +124,62 @@ def test_mcap_topics_counts_times_and_transforms(recorded, tmp_path):
             assert np.abs(R - R_fk).max() < 1e-6, frame
         hand = tf["hand"]
         assert hand.parent_frame_id == robot.spec.ee_frame
+        pose = topics["/hand/pose"][1][i][1]
+        assert pose.frame_id == "world"
+        assert np.allclose(
+            [pose.pose.position.x, pose.pose.position.y, pose.pose.position.z], s.columns["hand_position"][i], atol=1e-7
+        )
+    # Forces: the full series can be rebuilt from the kept rows (a row is kept where it changes).
+    k = s.handles.index("hand")
+    kept = topics["/interaction/force/hand"][1]
+    kept_t = np.array([ns for ns, _ in kept], float)
+    kept_f = np.array([[v.x, v.y, v.z] for _, v in kept])
+    full = s.columns["force"][:, k].astype(float)
+    for axis in range(3):
+        assert np.allclose(np.interp(np.array(expected_ns, float), kept_t, kept_f[:, axis]), full[:, axis], atol=1e-9)
+    assert len(kept) < len(s)  # the still stretches are not repeated
+    arrows = topics["/interaction/forces"][1]
+    pulled = np.linalg.norm(s.columns["force"], axis=2).max(axis=1) > 1e-6
+    assert len(arrows) >= int(pulled.sum()) > 0
+    assert not arrows[-1][1].entities[0].arrows  # the last update, after letting go, clears them
     # Events and collisions as logs; the trajectory drawn at its start and end.
     assert len(topics["/events"][1]) == len(s.events)
     assert any("collision: " in m.message for _, m in topics["/collisions"][1])
     assert len(topics["/trajectories"][1]) == 2
     assert topics["/samples"][1][-1][1].point_stride == 16
     assert len(topics["/samples"][1][-1][1].data) == 16 * session.sample_count
+
+
+def test_robot_description_is_the_urdf_with_every_link(recorded, tmp_path):
+    import xml.etree.ElementTree as ET
+
+    session, cell = recorded
+    export_mcap(session, tmp_path / "s.mcap")
+    topics = read_mcap(tmp_path / "s.mcap")
+    ((ns, msg),) = topics["/robot_description"][1]
+    assert ns == time_base_ns(session) + int(round(session.stream.t_start * 1e9))
+    urdf = ET.fromstring(msg.data)
+    links = {link.get("name") for link in urdf.iter("link")}
+    assert set(cell.robot.link_names) <= links
+    assert msg.data == open(cell.robot.spec.urdf, encoding="utf-8").read()
+    # Every link /tf and /tf_static name is one of the URDF's, so a URDF viewer finds its frames.
+    tf_frames = {t.child_frame_id for _, m in topics["/tf"][1][:1] + topics["/tf_static"][1] for t in m.transforms}
+    assert tf_frames - {"hand"} <= links
+    assert not urdf.findall(".//mesh")  # primitives only: nothing a viewer must resolve
+
+
+def test_fast_transforms_match_the_per_row_kinematics(recorded):
+    from flexirob_core.persistence.export_mcap import _chain_local, _chain_local_slow, _chain_parts
+
+    _, cell = recorded
+    parts = _chain_parts(cell.robot)
+    assert parts is not None and sum(p.joint is not None for p in parts) == cell.robot.nq
+    q = np.random.default_rng(3).uniform(cell.robot.q_min, cell.robot.q_max, (50, cell.robot.nq))
+    fast_t, fast_q = _chain_local(parts, q)
+    slow_t, slow_q = _chain_local_slow(cell.robot, q)
+    assert np.abs(fast_t - slow_t).max() < 1e-9
+    # the same rotation: q and −q
+    assert np.abs(np.abs(np.sum(fast_q * slow_q, axis=2)) - 1.0).max() < 1e-9
 
 
 def test_csv_headers_and_row_counts(recorded, tmp_path):

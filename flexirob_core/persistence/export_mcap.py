@@ -12,35 +12,48 @@ Unix epoch; 0 if it cannot be parsed) — see :func:`time_base_ns`.
 Topics (schema) — from the state stream (format version 2), one message per stream row unless
 said otherwise:
 
-==========================  ========================  =========================================
-``/joint_states``           foxglove.JointStates      q (rad), q̇ (rad/s) of the 7 joints
-``/tf``                     foxglove.FrameTransforms  world → link 0 → … → link 7 → flange →
-                                                      ``hand`` (tool point): each link in its
-                                                      parent (a serial chain), from our FK
-``/hand/pose``              foxglove.PoseInFrame      end-effector pose in ``world``
-``/elbow/pose``             foxglove.PoseInFrame      elbow frame pose in ``world``
-``/interaction/forces``     foxglove.SceneUpdate      an arrow per pulled handle, 5 mm per N
-``/interaction/force/<h>``  foxglove.Vector3          handle h's force, N (for plots)
-``/mode``                   foxglove.Log              one per mode change of the stream rows
-``/trajectories``           foxglove.SceneUpdate      planned path (grey) at its start; planned
-                                                      + executed (green, red if it collided) at
-                                                      its end
-``/collisions``             foxglove.Log              a warning when a (link, obstacle) pair
-                                                      starts touching, info when it stops
-``/collisions/links``       foxglove.SceneUpdate      the touching links drawn red, on change
-==========================  ========================  =========================================
+==========================  ==========================  =======================================
+``/joint_states``           sensor_msgs/msg/JointState  q (rad), q̇ (rad/s) of the 7 joints (ROS 2,
+                            (ROS 2, CDR)                the type Rerun turns into scalar series)
+``/tf``                     foxglove.FrameTransforms    each moving link in its parent (link 1 …
+                                                        link 7), from our kinematics
+``/tf_static``              foxglove.FrameTransforms    once: the fixed frames (world → link 0,
+                                                        link 7 → flange, flange → ``hand``)
+``/hand/pose``              foxglove.PoseInFrame        end-effector pose in ``world``
+``/elbow/pose``             foxglove.PoseInFrame        elbow frame pose in ``world``
+``/interaction/forces``     foxglove.SceneUpdate        an arrow per pulled handle, 5 mm per N,
+                                                        while any pulls (one empty update after)
+``/interaction/force/<h>``  foxglove.Vector3            handle h's force, N (for plots): each
+                                                        row where it changes and the rows either
+                                                        side (the 50 Hz series' lines exactly)
+``/mode``                   foxglove.Log                one per mode change of the stream rows
+``/trajectories``           foxglove.SceneUpdate        planned path (grey) at its start; planned
+                                                        + executed (green, red if it collided) at
+                                                        its end
+``/collisions``             foxglove.Log                a warning when a (link, obstacle) pair
+                                                        starts touching, info when it stops
+``/collisions/links``       foxglove.SceneUpdate        the touching links drawn red, on change
+==========================  ==========================  =======================================
 
-From every session (version 1 too): ``/scene`` (foxglove.SceneUpdate, once: table, obstacles,
+From every session (version 1 too): ``/robot_description`` (std_msgs/msg/String, ROS 2 CDR,
+once: the robot's URDF text), ``/scene`` (foxglove.SceneUpdate, once: table, obstacles,
 training and interpolation areas), ``/robot`` (foxglove.SceneUpdate, once: each link's collision
 cylinder, frame-locked to its link so it moves with ``/tf``), ``/events`` (foxglove.Log: the
 interaction events, mode switches and area finished/discarded, at their times) and
 ``/samples`` (foxglove.PointCloud: the recorded samples so far, fields x, y, z, area; at most
 :data:`MAX_SAMPLE_CLOUDS` messages).
+
+Speed: the 50 Hz topics are encoded in bulk with numpy (protobuf and CDR written here, field by
+field as the schemas number them; the links' transforms from a closed form per joint, checked
+against the model's kinematics) and written row by row in log-time order; the sparse typed
+messages are encoded by the SDK. ``benchmarks/bench_export.py`` measures it.
 """
 
 from __future__ import annotations
 
+import heapq
 import itertools
+import math
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -103,7 +116,14 @@ def _robot_for(session: Session, stream: StateStream | None) -> Any:
 
 
 class _Writer:
-    """The foxglove-sdk writer, its channels by topic, and the message counts."""
+    """The foxglove-sdk MCAP writer, a channel per topic, the message counts, written in time order.
+
+    Every message goes out as encoded bytes on a :class:`foxglove.Channel` with the well-known
+    schema (``SchemaClass.get_schema()``, what the SDK's typed channels register too). The
+    50 Hz topics are encoded in bulk and written row by row (:meth:`log_bytes`); the sparse
+    typed messages (:meth:`log`: scene, events, logs, paths, contacts) wait in a heap and are
+    written when the rows reach their time, so the file is in log-time order.
+    """
 
     def __init__(self, path: Path, base_ns: int) -> None:
         import foxglove
@@ -118,6 +138,8 @@ class _Writer:
             raise ExportError(f"{path}: cannot write the MCAP file ({exc})") from None
         self.channels: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
+        self.pending: list[tuple[int, int, str, Any, str, bytes]] = []
+        self._seq = 0
 
     def ns(self, t: float) -> int:
         return self.base_ns + int(round(t * 1e9))
@@ -126,15 +148,39 @@ class _Writer:
         ns = self.ns(t)
         return self.m.Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
 
-    def log(self, topic: str, kind: str, msg: Any, t: float) -> None:
+    def channel(self, topic: str, schema: Any, encoding: str) -> Any:
         ch = self.channels.get(topic)
         if ch is None:
-            ch = self.channels[topic] = getattr(self.fg.channels, f"{kind}Channel")(topic, context=self.ctx)
-        ch.log(msg, log_time=self.ns(t))
+            ch = self.channels[topic] = self.fg.Channel(
+                topic, schema=schema, message_encoding=encoding, context=self.ctx
+            )
+        return ch
+
+    def log(self, topic: str, kind: str, msg: Any, t: float) -> None:
+        """Queue a typed message (``kind``: its class name in ``foxglove.messages``) at time t."""
+        schema = getattr(self.m, kind).get_schema()
+        heapq.heappush(self.pending, (self.ns(t), self._seq, topic, schema, "protobuf", msg.encode()))
+        self._seq += 1
+
+    def log_bytes(self, topic: str, schema: Any, encoding: str, data: bytes, t: float, ns: int | None = None) -> None:
+        """Write an encoded message now (after every queued one due by then)."""
+        ns = self.ns(t) if ns is None else ns
+        self.flush(ns)
+        self.channel(topic, schema, encoding).log(data, log_time=ns)
         self.counts[topic] = self.counts.get(topic, 0) + 1
 
+    def flush(self, until_ns: int | None = None) -> None:
+        pending = self.pending
+        while pending and (until_ns is None or pending[0][0] <= until_ns):
+            ns, _, topic, schema, encoding, data = heapq.heappop(pending)
+            self.channel(topic, schema, encoding).log(data, log_time=ns)
+            self.counts[topic] = self.counts.get(topic, 0) + 1
+
     def close(self) -> None:
-        self.mcap.close()
+        try:
+            self.flush()
+        finally:
+            self.mcap.close()
 
 
 def _vec(m: Any, v: Any) -> Any:
@@ -161,13 +207,11 @@ def _quat_of(R: np.ndarray) -> np.ndarray:
 
 def _arrow_quat(d: np.ndarray) -> np.ndarray:
     """Quaternion (x, y, z, w) turning +x onto the unit vector d (an arrow's direction)."""
-    x = np.array([1.0, 0.0, 0.0])
-    c = float(x @ d)
+    c = float(d[0])
     if c < -1.0 + 1e-9:
         return np.array([0.0, 0.0, 1.0, 0.0])
-    axis = np.cross(x, d)
-    q = np.array([axis[0], axis[1], axis[2], 1.0 + c])
-    return q / np.linalg.norm(q)
+    q = (0.0, -float(d[2]), float(d[1]), 1.0 + c)  # x × d, and 1 + x·d
+    return np.asarray(q) / math.sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -218,6 +262,18 @@ def _scene_update(w: _Writer, session: Session, t0: float, notes: list[str]) -> 
             m.SceneEntity(timestamp=stamp, frame_id=WORLD, id=f"area/{area.name}", frame_locked=True, cubes=[cube])
         )
     w.log("/scene", "SceneUpdate", m.SceneUpdate(entities=entities), t0)
+
+
+def _robot_description(w: _Writer, robot: Any, t0: float) -> None:
+    """``/robot_description``: the robot's URDF text once, as a ROS 2 ``std_msgs/msg/String``.
+
+    The topic and type a ROS robot_state_publisher latches; Rerun loads a URDF from it and draws
+    the links on the frames ``/tf`` drives, and Foxglove's 3D panel URDF layer reads it with the
+    source "Topic". Our URDF has primitive geometry only (cylinders, spheres): no mesh to resolve.
+    """
+    text = Path(robot.spec.urdf).read_text(encoding="utf-8")
+    schema = w.fg.Schema(name="std_msgs/msg/String", encoding="ros2msg", data=ROS2_STRING_SCHEMA)
+    w.log_bytes("/robot_description", schema, "cdr", ros2_string_cdr(text), t0)
 
 
 def _robot_update(w: _Writer, robot: Any, t0: float) -> None:
@@ -304,69 +360,409 @@ def _link_chain(robot: Any) -> list[tuple[str, str]]:
     return [(WORLD, names[0]), *itertools.pairwise(names)]
 
 
-def _stream(w: _Writer, s: StateStream, robot: Any) -> None:
-    m = w.m
-    c = s.columns
-    chain = _link_chain(robot)
-    ee = robot.spec.ee_frame
-    attach = {"hand": None, "elbow": robot.spec.elbow_frame, "wrist": robot.spec.wrist_frame}
-    tool = np.asarray(s.tool_offset, float)
-    prev_mode = -1
-    prev_pairs: set[tuple[str, str]] = set()
-    # (time, trajectory, is its end), in time order; a start sorts before its end.
-    marks = sorted(
-        [(tr.t_start, j, False) for j, tr in enumerate(s.trajectories)]
-        + [(tr.t_end, j, True) for j, tr in enumerate(s.trajectories)]
+# ---------------------------------------------------------------------------------------------
+# fast encoders: the 50 Hz topics are encoded here in bulk (numpy), not one typed object per field
+
+
+def _varint(v: int) -> bytes:
+    out = bytearray()
+    while True:
+        b = v & 0x7F
+        v >>= 7
+        if v:
+            out.append(b | 0x80)
+        else:
+            out.append(b)
+            return bytes(out)
+
+
+def _ld(field_no: int, payload: bytes) -> bytes:
+    """A protobuf length-delimited field (a string or a sub-message)."""
+    return bytes([(field_no << 3) | 2]) + _varint(len(payload)) + payload
+
+
+def _pb_timestamp(ns: int) -> bytes:
+    """google.protobuf.Timestamp (seconds = 1, nanos = 2) as the field 1 of its parent message."""
+    sec, nsec = divmod(ns, 1_000_000_000)
+    return _ld(1, b"\x08" + _varint(sec) + b"\x10" + _varint(nsec))
+
+
+def _pb_doubles(values: np.ndarray, field_base: int = 1) -> np.ndarray:
+    """Rows of k doubles as protobuf fields ``field_base…`` (fixed64): an (n, 9k) uint8 array.
+
+    Every field is written, zeros too (a proto3 reader accepts explicit defaults), so each row
+    has the same length and all rows are encoded at once.
+    """
+    v = np.ascontiguousarray(values, dtype="<f8")
+    n, k = v.shape
+    out = np.empty((n, k, 9), np.uint8)
+    out[:, :, 0] = [((field_base + j) << 3) | 1 for j in range(k)]
+    out[:, :, 1:] = v.view(np.uint8).reshape(n, k, 8)
+    return out.reshape(n, 9 * k)
+
+
+def _pb_rows(parts: list[np.ndarray | bytes], n: int) -> np.ndarray:
+    """Concatenate per-row byte blocks ((n, w) uint8 arrays) and constant bytes into (n, Σw)."""
+    cols = [np.broadcast_to(np.frombuffer(p, np.uint8), (n, len(p))) if isinstance(p, bytes) else p for p in parts]
+    return np.ascontiguousarray(np.concatenate(cols, axis=1))
+
+
+def _stamped_rows(stamps: list[bytes], pieces: list[tuple[bytes, np.ndarray]]) -> list[bytes]:
+    """Per row i: the concatenation over pieces (tag, rest) of ``tag, len, stamps[i], rest[i]``.
+
+    Each piece is a length-delimited sub-message that starts with the row's timestamp field
+    (whose varint length varies) and ends with fixed-length bytes ``rest`` ((n, w) uint8). Rows
+    are grouped by the timestamp's length so each group is assembled by numpy at once.
+    """
+    n = len(stamps)
+    lengths = np.fromiter((len(b) for b in stamps), np.int64, n)
+    out: list[bytes] = [b""] * n
+    for L in np.unique(lengths):
+        idx = np.flatnonzero(lengths == L)
+        ts = np.frombuffer(b"".join(stamps[i] for i in idx), np.uint8).reshape(len(idx), int(L))
+        parts: list[np.ndarray | bytes] = []
+        for tag, rest in pieces:
+            parts += [tag + _varint(int(L) + rest.shape[1]), ts, rest[idx]]
+        rows = _pb_rows(parts, len(idx))
+        flat = rows.tobytes()
+        w = rows.shape[1]
+        for j, i in enumerate(idx):
+            out[i] = flat[j * w : (j + 1) * w]
+    return out
+
+
+def _cdr_string(buf: bytearray, text: str) -> None:
+    while (len(buf) - 4) % 4:
+        buf.append(0)
+    data = text.encode() + b"\x00"
+    buf += len(data).to_bytes(4, "little") + data
+
+
+def _cdr_array_header(buf: bytearray, count: int, align: int) -> int:
+    """Append a sequence length (uint32) and pad to ``align``; return the offset of the first element."""
+    while (len(buf) - 4) % 4:
+        buf.append(0)
+    buf += count.to_bytes(4, "little")
+    while (len(buf) - 4) % align:
+        buf.append(0)
+    return len(buf)
+
+
+ROS2_STRING_SCHEMA = b"string data"
+ROS2_JOINT_STATE_SCHEMA = b"""std_msgs/Header header
+string[] name
+float64[] position
+float64[] velocity
+float64[] effort
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+"""
+
+
+def ros2_string_cdr(text: str) -> bytes:
+    """A ROS 2 ``std_msgs/msg/String`` in CDR (little-endian, the encapsulation header first)."""
+    buf = bytearray(b"\x00\x01\x00\x00")
+    _cdr_string(buf, text)
+    return bytes(buf)
+
+
+def _joint_state_rows(names: tuple[str, ...], ns: np.ndarray, q: np.ndarray, dq: np.ndarray) -> list[bytes]:
+    """ROS 2 ``sensor_msgs/msg/JointState`` messages in CDR, one row each: (n, L) uint8."""
+    nq = len(names)
+    buf = bytearray(b"\x00\x01\x00\x00")
+    buf += bytes(8)  # header.stamp: sec (int32), nanosec (uint32), filled in per row
+    _cdr_string(buf, "")  # header.frame_id
+    while (len(buf) - 4) % 4:
+        buf.append(0)
+    buf += nq.to_bytes(4, "little")
+    for name in names:
+        _cdr_string(buf, name)
+    pos_at = _cdr_array_header(buf, nq, 8)
+    buf += bytes(8 * nq)
+    vel_at = _cdr_array_header(buf, nq, 8)
+    buf += bytes(8 * nq)
+    _cdr_array_header(buf, 0, 8)  # effort: none
+    n = len(ns)
+    rows = np.tile(np.frombuffer(bytes(buf), np.uint8), (n, 1))
+    sec, nsec = np.divmod(ns, 1_000_000_000)
+    stamp = np.empty((n, 2), "<u4")
+    stamp[:, 0] = sec.astype("<i4").view("<u4")
+    stamp[:, 1] = nsec
+    rows[:, 4:12] = stamp.view(np.uint8).reshape(n, 8)
+    rows[:, pos_at : pos_at + 8 * nq] = np.ascontiguousarray(q, "<f8").view(np.uint8).reshape(n, 8 * nq)
+    rows[:, vel_at : vel_at + 8 * nq] = np.ascontiguousarray(dq, "<f8").view(np.uint8).reshape(n, 8 * nq)
+    return _split_rows(rows)
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products of (…, 4) quaternions (x, y, z, w)."""
+    ax, ay, az, aw = np.moveaxis(a, -1, 0)
+    bx, by, bz, bw = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=-1,
     )
-    k_traj = 0
-    for i in range(len(s)):
-        t = float(c["t"][i])
-        stamp = w.stamp(t)
-        q = c["q"][i].astype(np.float64)
-        dq = c["dq"][i].astype(np.float64)
-        joints = [
-            m.JointState(name=n, position=float(q[k]), velocity=float(dq[k])) for k, n in enumerate(s.joint_names)
-        ]
-        w.log("/joint_states", "JointStates", m.JointStates(timestamp=stamp, joints=joints), t)
+
+
+@dataclass
+class _ChainPart:
+    parent: str
+    child: str
+    translation: np.ndarray  # child origin in the parent frame, m (constant for a revolute joint)
+    rotation0: np.ndarray  # child orientation in the parent at q = 0, (x, y, z, w)
+    joint: int | None = None  # index into q of the joint between them (None: fixed)
+    axis: np.ndarray | None = None  # its axis in the child frame
+
+
+def _chain_parts(robot: Any) -> list[_ChainPart] | None:
+    """Each link in its parent as a constant part and one revolute joint, or None if that fails.
+
+    Found numerically (the local transform at q = 0, and how it turns when one joint moves) and
+    checked against the model's forward kinematics at a random posture; a robot that does not
+    fit (a prismatic joint, a link frame off its joint) gets None and per-row kinematics.
+    """
+    nq = robot.nq
+
+    def local(q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         poses = robot.link_poses(q)
         poses[WORLD] = (np.zeros(3), np.eye(3))
-        tfs = []
-        for parent, child in chain:
+        return {
+            c: (pR.T @ (poses[c][0] - pp), pR.T @ poses[c][1]) for (p, c) in _link_chain(robot) for pp, pR in [poses[p]]
+        }
+
+    zero = local(np.zeros(nq))
+    parts = []
+    for parent, child in _link_chain(robot):
+        p0, R0 = zero[child]
+        part = _ChainPart(parent, child, p0, _quat_of(R0))
+        for j in range(nq):
+            dq = np.zeros(nq)
+            dq[j] = 0.5
+            p1, R1 = local(dq)[child]
+            rel = R0.T @ R1
+            if np.abs(rel - np.eye(3)).max() > 1e-9:
+                if part.joint is not None or np.abs(p1 - p0).max() > 1e-9:
+                    return None
+                w = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]])
+                part.joint, part.axis = j, w / np.linalg.norm(w)
+        parts.append(part)
+    q = np.random.default_rng(0).uniform(-1.0, 1.0, nq)
+    check = local(q)
+    trans, quat = _chain_local(parts, q[None, :])
+    for k, part in enumerate(parts):
+        R = _quat_matrix(quat[0, k])
+        if np.abs(trans[0, k] - check[part.child][0]).max() > 1e-9 or np.abs(R - check[part.child][1]).max() > 1e-9:
+            return None
+    return parts
+
+
+def _quat_matrix(xyzw: np.ndarray) -> np.ndarray:
+    x, y, z, w = xyzw
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def _chain_local(parts: list[_ChainPart], q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Translations (n, K, 3) and rotations (n, K, 4) of each part at the postures q (n, nq)."""
+    n, K = len(q), len(parts)
+    trans = np.empty((n, K, 3))
+    quat = np.empty((n, K, 4))
+    for k, part in enumerate(parts):
+        trans[:, k] = part.translation
+        if part.joint is None or part.axis is None:
+            quat[:, k] = part.rotation0
+            continue
+        half = 0.5 * q[:, part.joint]
+        turn = np.concatenate([np.sin(half)[:, None] * part.axis, np.cos(half)[:, None]], axis=1)
+        quat[:, k] = _quat_mul(np.broadcast_to(part.rotation0, turn.shape), turn)
+    return trans, quat
+
+
+def _chain_local_slow(robot: Any, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The same from the model's forward kinematics row by row (robots :func:`_chain_parts` cannot split)."""
+    chain = _link_chain(robot)
+    trans = np.empty((len(q), len(chain), 3))
+    quat = np.empty((len(q), len(chain), 4))
+    for i in range(len(q)):
+        poses = robot.link_poses(q[i])
+        poses[WORLD] = (np.zeros(3), np.eye(3))
+        for k, (parent, child) in enumerate(chain):
             pp, pR = poses[parent]
             cp, cR = poses[child]
-            tfs.append(
-                m.FrameTransform(
-                    timestamp=stamp,
-                    parent_frame_id=parent,
-                    child_frame_id=child,
-                    translation=_vec(m, pR.T @ (cp - pp)),
-                    rotation=_quat(m, _quat_of(pR.T @ cR)),
-                )
-            )
-        tfs.append(
-            m.FrameTransform(
-                timestamp=stamp,
-                parent_frame_id=ee,
-                child_frame_id=HAND_FRAME,
-                translation=_vec(m, tool),
-                rotation=_quat(m, (0.0, 0.0, 0.0, 1.0)),
-            )
+            trans[i, k] = pR.T @ (cp - pp)
+            quat[i, k] = _quat_of(pR.T @ cR)
+    return trans, quat
+
+
+def _frame_transform_bytes(stamp: bytes, parent: str, child: str, trans: bytes, rot: bytes) -> bytes:
+    """foxglove.FrameTransform: timestamp 1, parent 2, child 3, translation 4, rotation 5."""
+    return stamp + _ld(2, parent.encode()) + _ld(3, child.encode()) + _ld(4, trans) + _ld(5, rot)
+
+
+def _tf_static(w: _Writer, robot: Any, tool: np.ndarray, parts: list[_ChainPart] | None, t0: float) -> set[str]:
+    """The fixed frames once, on ``/tf_static``; returns the child frames it holds."""
+    stamp = _pb_timestamp(w.ns(t0))
+    fixed: list[tuple[str, str, np.ndarray, np.ndarray]] = []
+    if parts is not None:
+        fixed = [(p.parent, p.child, p.translation, p.rotation0) for p in parts if p.joint is None]
+    fixed.append((robot.spec.ee_frame, HAND_FRAME, tool, np.array([0.0, 0.0, 0.0, 1.0])))
+    body = b"".join(
+        _ld(
+            1,
+            _frame_transform_bytes(
+                stamp, parent, child, _pb_doubles(p[None, :]).tobytes(), _pb_doubles(r[None, :]).tobytes()
+            ),
         )
-        w.log("/tf", "FrameTransforms", m.FrameTransforms(transforms=tfs), t)
-        for part in ("hand", "elbow"):
-            pose = _pose(m, c[f"{part}_position"][i], c[f"{part}_orientation"][i])
-            w.log(f"/{part}/pose", "PoseInFrame", m.PoseInFrame(timestamp=stamp, frame_id=WORLD, pose=pose), t)
+        for parent, child, p, r in fixed
+    )
+    w.log_bytes("/tf_static", w.m.FrameTransforms.get_schema(), "protobuf", body, t0)
+    return {child for _, child, _, _ in fixed}
+
+
+def _stream(w: _Writer, s: StateStream, robot: Any, t0: float) -> None:
+    m = w.m
+    c = s.columns
+    n = len(s)
+    t = np.asarray(c["t"], np.float64)
+    ns = w.base_ns + np.round(t * 1e9).astype(np.int64)
+    tool = np.asarray(s.tool_offset, float)
+    q = c["q"].astype(np.float64)
+    # Fixed frames once on /tf_static; /tf carries the joints' frames at the stream rate.
+    parts = _chain_parts(robot)
+    static = _tf_static(w, robot, tool, parts, t0)
+    if parts is not None:
+        trans, quat = _chain_local(parts, q)
+    else:
+        trans, quat = _chain_local_slow(robot, q)
+    chain = _link_chain(robot)
+    moving = [k for k, (_, child) in enumerate(chain) if child not in static]
+    # The sparse topics wait in the writer's heap; the rows below write them in time order.
+    _force_arrows(w, s, robot, q, t)
+    _timed_changes(w, s, robot, t)
+    stamps = [_pb_timestamp(int(v)) for v in ns]
+    # /tf: foxglove.FrameTransforms, a FrameTransform (field 1) per moving link: timestamp 1,
+    # parent 2, child 3, translation 4 (Vector3), rotation 5 (Quaternion).
+    pieces = []
+    for k in moving:
+        head = _ld(2, chain[k][0].encode()) + _ld(3, chain[k][1].encode())
+        tr, rot = _pb_doubles(trans[:, k]), _pb_doubles(quat[:, k])
+        rest = _pb_rows([head, bytes([0x22, tr.shape[1]]), tr, bytes([0x2A, rot.shape[1]]), rot], n)
+        pieces.append((b"\x0a", rest))
+    tf = _stamped_rows(stamps, pieces)
+    # Joint states: ROS 2 sensor_msgs/msg/JointState (Foxglove plots it, Rerun turns it into scalar series).
+    js_schema = w.fg.Schema(name="sensor_msgs/msg/JointState", encoding="ros2msg", data=ROS2_JOINT_STATE_SCHEMA)
+    js = _joint_state_rows(tuple(s.joint_names), ns, q, c["dq"].astype(np.float64))
+    # Hand and elbow poses: foxglove.PoseInFrame (timestamp 1, frame_id 2, pose 3 = position 1, orientation 2).
+    world = _ld(2, WORLD.encode())
+    poses = {}
+    for part in ("hand", "elbow"):
+        pos = _pb_doubles(c[f"{part}_position"].astype(np.float64))
+        ori = _pb_doubles(c[f"{part}_orientation"].astype(np.float64))
+        pose = _pb_rows(
+            [
+                world,
+                bytes([0x1A, 4 + pos.shape[1] + ori.shape[1]]),
+                bytes([0x0A, pos.shape[1]]),
+                pos,
+                bytes([0x12, ori.shape[1]]),
+                ori,
+            ],
+            n,
+        )
+        poses[f"/{part}/pose"] = [st + r for st, r in zip(stamps, _split_rows(pose), strict=True)]
+    # Each handle's force as foxglove.Vector3 (x 1, y 2, z 3), for plots: every row where it
+    # changes and the rows either side, so a plot's lines are those of the full 50 Hz series.
+    force = c["force"].astype(np.float64)
+    forces = []
+    for k, h in enumerate(s.handles):
+        f = force[:, k]
+        moved = np.r_[True, (f[1:] != f[:-1]).any(axis=1)]
+        keep = moved | np.r_[moved[1:], True]
+        forces.append((f"/interaction/force/{h}", keep, _split_rows(_pb_doubles(f))))
+    tf_schema, pose_schema, vec_schema = (
+        m.FrameTransforms.get_schema(),
+        m.PoseInFrame.get_schema(),
+        m.Vector3.get_schema(),
+    )
+    # One row at a time, in time order; the SDK's native log call directly (this loop is the export's cost).
+    rows: list[tuple[str, Any, str, list[bytes], np.ndarray | None]] = [
+        ("/tf", tf_schema, "protobuf", tf, None),
+        ("/joint_states", js_schema, "cdr", js, None),
+        *((topic, pose_schema, "protobuf", r, None) for topic, r in poses.items()),
+        *((topic, vec_schema, "protobuf", r, keep) for topic, keep, r in forces),
+    ]
+    every = [(w.channel(topic, schema, enc).base.log, data) for topic, schema, enc, data, keep in rows if keep is None]
+    some = [
+        (w.channel(topic, schema, enc).base.log, data, keep)
+        for topic, schema, enc, data, keep in rows
+        if keep is not None
+    ]
+    pending = w.pending
+    for i in range(n):
+        ni = int(ns[i])
+        if pending and pending[0][0] <= ni:
+            w.flush(ni)
+        for log, data in every:
+            log(data[i], ni, None)
+        for log, data, keep in some:
+            if keep[i]:
+                log(data[i], ni, None)
+    for topic, _, _, _, keep in rows:
+        w.counts[topic] = w.counts.get(topic, 0) + (n if keep is None else int(keep.sum()))
+
+
+def _split_rows(rows: np.ndarray) -> list[bytes]:
+    flat = rows.tobytes()
+    w = rows.shape[1]
+    return [flat[j * w : (j + 1) * w] for j in range(rows.shape[0])]
+
+
+def _force_arrows(w: _Writer, s: StateStream, robot: Any, q: np.ndarray, t: np.ndarray) -> None:
+    """``/interaction/forces``: the arrows whenever a handle pulls, and one empty update when all let go."""
+    m = w.m
+    c = s.columns
+    attach = {"hand": None, "elbow": robot.spec.elbow_frame, "wrist": robot.spec.wrist_frame}
+    force = c["force"].astype(np.float64)
+    norms = np.linalg.norm(force, axis=2)
+    drawn = [k for k, h in enumerate(s.handles) if h in attach]  # a point grabbed on a link: not in the stream
+    pulling = (norms[:, drawn] >= 1e-6).any(axis=1) if drawn else np.zeros(len(s), bool)
+    was = False
+    for i in range(len(s)):
+        if not pulling[i] and not was:
+            continue
+        was = bool(pulling[i])
+        ti = float(t[i])
         arrows = []
-        for k, h in enumerate(s.handles):
-            f = c["force"][i, k].astype(np.float64)
-            w.log(f"/interaction/force/{h}", "Vector3", _vec(m, f), t)
-            norm = float(np.linalg.norm(f))
+        wrist = "wrist" in s.handles and norms[i, s.handles.index("wrist")] >= 1e-6
+        poses = robot.link_poses(q[i]) if wrist else {}
+        for k in drawn:
+            norm = float(norms[i, k])
             if norm < 1e-6:
                 continue
-            if h not in attach:  # a point grabbed on a link: where on it is not in the stream
-                continue
-            frame = attach[h]
-            p = c["hand_position"][i] if frame is None else poses[frame][0]
+            f = force[i, k]
+            frame = attach[s.handles[k]]
+            if frame is None:
+                p = c["hand_position"][i]
+            elif frame == robot.spec.elbow_frame:
+                p = c["elbow_position"][i]  # the stream's elbow is that frame's origin
+            else:
+                p = poses[frame][0]
             length = FORCE_ARROW_M_PER_N * norm
             arrows.append(
                 m.ArrowPrimitive(
@@ -378,37 +774,60 @@ def _stream(w: _Writer, s: StateStream, robot: Any) -> None:
                     color=_colour(m, (0.9, 0.1, 0.1)),
                 )
             )
-        entity = m.SceneEntity(timestamp=stamp, frame_id=WORLD, id="forces", arrows=arrows)
-        w.log("/interaction/forces", "SceneUpdate", m.SceneUpdate(entities=[entity]), t)
-        mode = int(c["mode"][i])
-        if mode != prev_mode:
-            text = f"mode: {s.modes[mode]}"
-            w.log("/mode", "Log", m.Log(timestamp=stamp, level=m.LogLevel.Info, message=text, name="flexirob.mode"), t)
-            prev_mode = mode
-        pairs = set(s.pairs_of_row(i))
-        if pairs != prev_pairs:
-            for a, b in sorted(pairs - prev_pairs):
-                msg = m.Log(
-                    timestamp=stamp,
-                    level=m.LogLevel.Warning,
-                    message=f"collision: {a} × {b}",
-                    name="flexirob.collision",
-                )
-                w.log("/collisions", "Log", msg, t)
-            for a, b in sorted(prev_pairs - pairs):
-                msg = m.Log(
-                    timestamp=stamp,
-                    level=m.LogLevel.Info,
-                    message=f"contact ended: {a} × {b}",
-                    name="flexirob.collision",
-                )
-                w.log("/collisions", "Log", msg, t)
-            _collision_links(w, robot, sorted({a for a, _ in pairs}), t)
-            prev_pairs = pairs
-        while k_traj < len(marks) and marks[k_traj][0] <= t:  # path starts and ends due by now
-            _, j, ended = marks[k_traj]
-            _trajectory(w, j, s.trajectories[j], t, executed=ended)
-            k_traj += 1
+        entity = m.SceneEntity(timestamp=w.stamp(ti), frame_id=WORLD, id="forces", arrows=arrows)
+        w.log("/interaction/forces", "SceneUpdate", m.SceneUpdate(entities=[entity]), ti)
+
+
+def _timed_changes(w: _Writer, s: StateStream, robot: Any, t: np.ndarray) -> None:
+    """Mode changes, contacts starting and ending, and path starts and ends, at their rows' times."""
+    m = w.m
+    c = s.columns
+    mode = c["mode"]
+    changes = np.flatnonzero(np.r_[True, mode[1:] != mode[:-1]]) if len(s) else np.zeros(0, int)
+    for i in changes:
+        ti = float(t[i])
+        text = f"mode: {s.modes[int(mode[i])]}"
+        w.log(
+            "/mode", "Log", m.Log(timestamp=w.stamp(ti), level=m.LogLevel.Info, message=text, name="flexirob.mode"), ti
+        )
+    # Rows where the set of touching pairs changes: the rows with contacts and the row after each.
+    rows = np.unique(s.collision_row)
+    check = np.unique(np.r_[rows, rows + 1])
+    check = check[check < len(s)]
+    prev_pairs: set[tuple[str, str]] = set()
+    for i in check:
+        pairs = set(s.pairs_of_row(int(i)))
+        if pairs == prev_pairs:
+            continue
+        ti = float(t[i])
+        for a, b in sorted(pairs - prev_pairs):
+            msg = m.Log(
+                timestamp=w.stamp(ti),
+                level=m.LogLevel.Warning,
+                message=f"collision: {a} × {b}",
+                name="flexirob.collision",
+            )
+            w.log("/collisions", "Log", msg, ti)
+        for a, b in sorted(prev_pairs - pairs):
+            msg = m.Log(
+                timestamp=w.stamp(ti),
+                level=m.LogLevel.Info,
+                message=f"contact ended: {a} × {b}",
+                name="flexirob.collision",
+            )
+            w.log("/collisions", "Log", msg, ti)
+        _collision_links(w, robot, sorted({a for a, _ in pairs}), ti)
+        prev_pairs = pairs
+    # A path is drawn at the first row at or after its start, and again at its end.
+    marks = sorted(
+        [(tr.t_start, j, False) for j, tr in enumerate(s.trajectories)]
+        + [(tr.t_end, j, True) for j, tr in enumerate(s.trajectories)]
+    )
+    for t_mark, j, ended in marks:
+        i = int(np.searchsorted(t, t_mark - 1e-12))
+        if i >= len(s):
+            continue
+        _trajectory(w, j, s.trajectories[j], float(t[i]), executed=ended)
 
 
 def _collision_links(w: _Writer, robot: Any, links: list[str], t: float) -> None:
@@ -483,8 +902,9 @@ def export_mcap(session: Session, path: str | Path) -> McapExportReport:
         _robot_update(w, robot, t0)
         _events(w, stream.events if stream is not None and report.has_stream else session.events)
         _samples(w, session)
+        _robot_description(w, robot, t0)
         if stream is not None and report.has_stream:
-            _stream(w, stream, robot)
+            _stream(w, stream, robot, t0)
     finally:
         w.close()
     report.counts = dict(w.counts)
