@@ -47,15 +47,28 @@ class TrainingState:
     history: list[float] = field(default_factory=list)  # normalised MSE per epoch
     message: str = ""
     samples: int = 0
+    budget_s: float | None = None  # the fit's wall-time budget, s
+    elapsed_s: float = 0.0  # wall time of the fit at the last report, s
 
     def progress(self, p: FitProgress) -> None:
         """Take one progress report of the worker."""
         self.epoch, self.max_epochs, self.mse, self.mse_rad = p.epoch, p.max_epochs, p.mse, p.mse_rad
+        self.elapsed_s = p.elapsed_s
+        if p.budget_s is not None:
+            self.budget_s = p.budget_s
         self.history.append(p.mse)
 
     def status(self) -> TrainingStatus:
         return TrainingStatus(
-            self.state, self.epoch, self.max_epochs, self.mse, self.mse_rad, self.message, self.samples
+            self.state,
+            self.epoch,
+            self.max_epochs,
+            self.mse,
+            self.mse_rad,
+            self.message,
+            self.samples,
+            self.budget_s,
+            self.elapsed_s,
         )
 
 
@@ -68,6 +81,8 @@ class TrainingStatus:
     mse_rad: float
     message: str
     samples: int
+    budget_s: float | None = None
+    elapsed_s: float = 0.0
 
     def to_json(self) -> StatusJSON:
         return {
@@ -78,6 +93,8 @@ class TrainingStatus:
             "mse_rad": self.mse_rad,
             "message": self.message,
             "samples": self.samples,
+            "budget_s": self.budget_s,
+            "elapsed_s": self.elapsed_s,
         }
 
 

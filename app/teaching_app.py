@@ -1102,7 +1102,7 @@ class TeachingApp:
                 else:
                     self._worker = worker
                     self._training = TrainingState(
-                        state="running", max_epochs=int(self.max_epochs or 0), samples=len(x)
+                        state="running", max_epochs=int(self.max_epochs or 0), samples=len(x), budget_s=worker.budget_s
                     )
             if refused is not None:
                 worker.cancel()
@@ -1151,13 +1151,7 @@ class TeachingApp:
             self._learner, self._model = w.learner, model
             r = w.result
             t.state, t.mse, t.mse_rad, t.epoch = "done", r.mse, r.mse_rad, r.epochs
-            met = "the stopping criterion was met" if r.converged else "it stopped at the epoch limit"
-            if r.converged and r.epochs == 1:
-                met = "the stopping criterion was met after the first pass over the data"
-            epochs = f"{r.epochs} epoch" if r.epochs == 1 else f"{r.epochs} epochs"
-            t.message = (
-                f"trained in {epochs} ({met}): MSE {r.mse:.3f} (normalised), {r.mse_rad:.4f} rad², {r.seconds:.1f} s"
-            )
+            t.message = r.describe()  # met or not, by how much, what to try
             cell.interaction.training_done("training finished")
         else:
             t.state = w.state

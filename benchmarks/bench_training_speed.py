@@ -10,6 +10,15 @@ Kinds of data (every sample comes from forward kinematics or from the simulated 
 * ``hand-drag A``  — a browser-like session of setup A: the hand handle (the browser's capped spring)
   is dragged to each area with the elbow handle, let go, then wandered by hand-like smooth random
   motions inside the area while impedance mode records; no elbow/wrist steadying, no scripted helix.
+* ``free3-300``, ``free3-1000`` — issue 27's hard map (``free_joints_dataset``): x = FK(q) with A1, A2,
+  A4 varying freely (uniform ± 0.8 rad, random order) around two postures, 300 and 1000 samples —
+  before the budget the fast start ran to the 1000-epoch cap on it without meeting the criterion;
+* ``wobbly``       — ours: the wiggle set taught by a wobbling arm (``wobbly_wiggles``: σ 0.05 rad on
+  six joints, x by FK), whose samples disagree about the posture: an irreducible error.
+  The last three are only run on request (``--kinds free3-300 free3-1000 wobbly``).
+
+``--budget S`` gives every fit a wall-time budget (as ``flexirob train --budget``; the code before
+the budget ignores it and runs to the epoch cap), ``--esn-ridge`` adds an esn-ridge row per kind.
 
 Sessions are taught once and cached as ``.npz`` (x, q, area) in ``--cache`` (teaching one takes
 ≈ 20–40 s of CPU). For each data set and learner configuration it prints epochs, the final MSE,
@@ -25,6 +34,7 @@ on the 5th (interpolation between taught samples), to compare what the configura
 from __future__ import annotations
 
 import argparse
+import inspect
 import os
 import platform
 import sys
@@ -38,6 +48,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 from synthetic import two_area_dataset, two_posture_wiggles  # noqa: E402
+
+try:  # issue 27's kinds (tests/synthetic.py of a checkout before it has none)
+    from synthetic import free_joints_dataset, wobbly_wiggles
+except ImportError:  # pragma: no cover
+    free_joints_dataset = wobbly_wiggles = None  # type: ignore[assignment]
 
 from flexirob_core.learning.reservoir import FAST_START, ReservoirLearner  # noqa: E402
 
@@ -137,6 +152,9 @@ def data_sets(kinds: list[str], cache: Path) -> dict[str, tuple]:
         "wiggle2": lambda: two_posture_wiggles(160, seed=2),
         "wiggle1-1000": lambda: two_posture_wiggles(500, seed=1),  # the 1000-sample bound; not in the defaults
         "hand-drag A": lambda: hand_drag_session("A"),
+        "free3-300": lambda: free_joints_dataset(300),  # issue 27's hard map; not in the defaults
+        "free3-1000": lambda: free_joints_dataset(1000),
+        "wobbly": lambda: wobbly_wiggles(160),
     }
     for s in SETUPS:
         makers[f"tutor {s}"] = lambda s=s: tutor_session(s)
@@ -145,7 +163,9 @@ def data_sets(kinds: list[str], cache: Path) -> dict[str, tuple]:
         if kind not in makers:
             raise SystemExit(f"unknown kind {kind!r}; known: {', '.join(makers)}")
         out[kind] = (
-            makers[kind]() if kind == "synthetic" or kind.startswith("wiggle") else cached(cache, kind, makers[kind])
+            makers[kind]()
+            if kind == "synthetic" or kind.startswith(("wiggle", "free3", "wobbly"))
+            else cached(cache, kind, makers[kind])
         )
     return out
 
@@ -159,6 +179,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cache", type=Path, default=Path("/tmp/flexirob_bench_sessions"))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--heldout", action="store_true", help="fit on 4/5 of each set, report the error on the rest")
+    ap.add_argument("--budget", type=float, default=None, help="wall-time budget of every fit, s (default: none)")
+    ap.add_argument("--esn-ridge", action="store_true", help="also fit esn-ridge on every kind")
     args = ap.parse_args(argv)
     ReservoirLearner(n_reservoir=8, max_epochs=1).fit(np.random.default_rng(0).random((12, 3)), np.zeros((12, 7)))
     print(
@@ -170,12 +192,26 @@ def main(argv: list[str] | None = None) -> int:
     header = f"{'data':14s} {'n':>5s} {'config':16s} {'epochs':>7s} {'conv':>5s} {'MSE':>7s} {'CPU s':>7s} {last:>10s}"
     print(header)
     print("-" * len(header))
+    budgeted = "budget" in inspect.signature(ReservoirLearner.fit).parameters
+    if args.budget is not None and not budgeted:
+        print(f"(this checkout's fit takes no budget: --budget {args.budget:g} ignored, fits run to the epoch cap)")
+    configs: list[tuple[str, Callable[[], object]]] = [
+        (c, lambda c=c: ReservoirLearner(seed=args.seed, max_epochs=args.max_epochs, **CONFIGS[c]))
+        for c in args.configs
+    ]
+    if args.esn_ridge:
+        from flexirob_core.learning.esn_ridge import EsnRidgeLearner
+
+        configs.append(("esn-ridge", lambda: EsnRidgeLearner(seed=args.seed)))
     for kind, (x, q, _) in sets.items():
         test = np.arange(len(x)) % 5 == 4 if args.heldout else np.zeros(len(x), dtype=bool)
-        for cname in args.configs:
-            net = ReservoirLearner(seed=args.seed, max_epochs=args.max_epochs, **CONFIGS[cname])
+        for cname, make in configs:
+            net = make()
             c0, t0 = time.process_time(), time.perf_counter()
-            r = net.fit(x[~test], q[~test])
+            if args.budget is not None and budgeted:
+                r = net.fit(x[~test], q[~test], budget=args.budget)  # type: ignore[attr-defined]
+            else:
+                r = net.fit(x[~test], q[~test])  # type: ignore[attr-defined]
             cpu, wall = time.process_time() - c0, time.perf_counter() - t0
             if args.heldout:
                 err = np.degrees(np.linalg.norm(net.predict(x[test]) - q[test], axis=1)).mean()
@@ -187,6 +223,8 @@ def main(argv: list[str] | None = None) -> int:
                 f"{r.mse:7.3f} {cpu:7.2f} {tail}",
                 flush=True,
             )
+            if hasattr(r, "describe") and not r.converged:
+                print(f"    {r.describe()}", flush=True)
     print(
         f"(seed {args.seed}; CPU = process time of the fit incl. the overlapped evaluation thread; "
         f"wall depends on load: 1-min load average now {os.getloadavg()[0]:.1f})"

@@ -109,6 +109,9 @@ LEARNER_SIZE_BOUNDS: dict[str, int] = {
 LEARNER_GENERIC_SIZE_MAX = 100_000
 #: Deepest nesting walked in a learner config (deeper is refused).
 LEARNER_MAX_CONFIG_DEPTH = 8
+#: Largest wall-time budget of one fit, s (``flexirob train --budget``, a sweep's ``budget``,
+#: the training worker's); a budget must be > 0. Checked before anything is trained.
+FIT_MAX_BUDGET_S = 3600.0
 
 # --- the recording journal (flexirob_core/persistence/journal.py) --------------------------------
 #: Largest journal recovered, bytes (≈ 2 M samples at ~450 bytes a line).
@@ -128,3 +131,10 @@ STROKE_MAX_POINTS = 10_000
 # --- the simulated clock (robot/backend.py) ------------------------------------------------------
 #: Latest simulated time a backend starts at, s (a session's clock goes on across resets; ≈ 115 days).
 SIM_MAX_START_S = 1e7
+
+# --- the LeRobot export (persistence/export_lerobot.py) ------------------------------------------
+#: Episodes of one exported dataset (one per taught area and per executed path: ≤ 1000 + 10 000).
+LEROBOT_MAX_EPISODES = 11_000
+#: Frames of one exported dataset, counted from the episodes' row ranges before any array is
+#: built (a full 2-hour stream is 360 000 rows; ≈ 190 bytes a frame, one data file ≤ 100 MB).
+LEROBOT_MAX_FRAMES = 500_000

@@ -172,3 +172,50 @@ def off_helix_points(n_per_area: int = 60, seed: int = 0) -> tuple[np.ndarray, n
         qs.append(q)
         areas.append(np.full(n_per_area, area, dtype=np.int64))
     return np.vstack(xs), np.vstack(qs), np.concatenate(areas)
+
+
+def free_joints_dataset(
+    n_total: int = 300, joints: tuple[int, ...] = (0, 1, 3), spread: float = 0.8, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Issue 27's hard map: x = FK(q) with three joints varying freely, two areas: x, q, area.
+
+    Around each posture q_ref (:data:`Q_REF_LEFT`, :data:`Q_REF_RIGHT`; ``n_total // 2``
+    samples each) the ``joints`` (0-based: A1, A2, A4 by default, the arm's positioning joints) are drawn independently and
+    uniformly in q_ref ± ``spread`` rad, in random order; the other joints stay at q_ref. q is
+    then a function of x within an area (three free joints, three coordinates), but a strongly
+    non-linear one over a wide volume, with no smooth path through the samples — far harder for
+    a weakly non-linear learner than a taught session (the fast-start reservoir is at MSE 0.27
+    after 118 epochs on 300 samples; esn-ridge fits it in one pass).
+    """
+    kin = _Kinematics()
+    rng = np.random.default_rng([seed, 27])
+    xs, qs, areas = [], [], []
+    for area, q_ref in enumerate((Q_REF_LEFT, Q_REF_RIGHT)):
+        n = n_total // 2 + (n_total % 2 if area == 1 else 0)
+        q = np.tile(q_ref, (n, 1))
+        for j in joints:
+            q[:, j] += rng.uniform(-spread, spread, n)
+        q = np.clip(q, kin.lower, kin.upper)
+        xs.append(np.array([kin.fk(qi) for qi in q]))
+        qs.append(q)
+        areas.append(np.full(n, area, dtype=np.int64))
+    return np.vstack(xs), np.vstack(qs), np.concatenate(areas)
+
+
+def wobbly_wiggles(
+    n_per_posture: int = 160, wobble: float = 0.05, seed: int = 1
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`two_posture_wiggles` taught by a tutor whose arm wobbles: x, q, area.
+
+    Every joint but the flange roll gets independent Gaussian noise of σ = ``wobble`` rad and x
+    is recomputed by forward kinematics, so each sample is exact but neighbouring samples
+    disagree about the posture (the elbow swivels back and forth): a map with an irreducible
+    error, the "cleaner samples" case of a fit that cannot meet its criterion.
+    """
+    kin = _Kinematics()
+    _, q, area = two_posture_wiggles(n_per_posture, seed=seed)
+    rng = np.random.default_rng([seed, 28])
+    q = q.copy()
+    q[:, :6] += rng.normal(0.0, wobble, (len(q), 6))
+    q = np.clip(q, kin.lower, kin.upper)
+    return np.array([kin.fk(qi) for qi in q]), q, area

@@ -43,8 +43,8 @@ def test_streams_progress_and_hands_back_the_learner(data):
     # the child computed exactly what an in-process fit computes
     from flexirob_core.learning.reservoir import ReservoirLearner
 
-    local = ReservoirLearner(**w.options)  # the worker's fit starts from TOOL_START
-    local.fit(x, q)
+    local = ReservoirLearner(**w.options)  # the worker's fit starts from TOOL_START, within TOOL_BUDGET_S
+    local.fit(x, q, budget=w.budget_s)
     assert np.array_equal(local.export_params()[1]["w_out"], learner.export_params()[1]["w_out"])
     assert w.result == local.result.__class__(**{**local.result.__dict__, "seconds": w.result.seconds})
 

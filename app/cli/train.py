@@ -11,16 +11,17 @@ import json
 import sys
 from pathlib import Path
 
-from flexirob_core.learning.base import FitProgress, learner_class
+from flexirob_core import limits
+from flexirob_core.learning.base import FitProgress, fit_within, learner_class
 from flexirob_core.learning.dataset import load_dataset
 from flexirob_core.learning.model_file import save_model
-from flexirob_core.learning.training_worker import TOOL_START
+from flexirob_core.learning.training_worker import TOOL_BUDGET_S, TOOL_START
 
 from ._common import ArgumentValueError, parse_float, parse_int, write_text_atomic
 
 
 class ProgressBar:
-    """A one-line progress bar on stderr: epoch / cap, evaluation MSE, elapsed time."""
+    """A one-line progress bar on stderr: epoch / cap, evaluation MSE, elapsed time of the budget."""
 
     def __init__(self, stream=None, width: int = 30) -> None:
         # resolved now, not at import: tests and GUIs swap sys.stderr
@@ -30,7 +31,7 @@ class ProgressBar:
         filled = int(self.width * p.epoch / max(p.max_epochs, 1))
         bar = "#" * filled + "." * (self.width - filled)
         self.stream.write(
-            f"\rtrain [{bar}] epoch {p.epoch}/{p.max_epochs} mse {p.mse:.4f} ({p.mse_rad:.2e} rad²) {p.elapsed_s:.1f} s"
+            f"\rtrain [{bar}] epoch {p.epoch}/{p.max_epochs} mse {p.mse:.4f} ({p.mse_rad:.2e} rad²) {p.budget_words()}"
         )
         self.stream.flush()
         self.drawn = True
@@ -71,6 +72,10 @@ def run(args: argparse.Namespace) -> int:
     max_epochs = parse_int("--max-epochs", args.max_epochs, 1)
     threshold = parse_float("--mse-threshold", args.mse_threshold, 0.0)
     cycles = parse_int("--cycles", args.cycles, 1)
+    budget = parse_float("--budget", args.budget, 0.0)
+    budget = TOOL_BUDGET_S if budget is None else budget
+    if not 0.0 < budget <= limits.FIT_MAX_BUDGET_S:
+        raise ArgumentValueError(f"--budget must be in (0, {limits.FIT_MAX_BUDGET_S:g}] s, got {args.budget}")
     for target in (args.out, args.json):  # fail before a long fit, not after it
         if target and not (Path(target).parent if str(Path(target).parent) else Path(".")).is_dir():
             raise ArgumentValueError(f"{target}: folder {Path(target).parent} does not exist")
@@ -80,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     learner = cls(**learner_options(args.learner, seed, max_epochs, threshold, cycles, args.paper_start))
     bar = ProgressBar()
     try:
-        result = learner.fit(data.x, data.q, None if args.quiet else bar)
+        result = fit_within(learner, data.x, data.q, None if args.quiet else bar, budget)
     finally:
         bar.close()
     out = save_model(args.out, learner)
@@ -93,15 +98,16 @@ def run(args: argparse.Namespace) -> int:
         "mse": result.mse,
         "mse_rad": result.mse_rad,
         "converged": result.converged,
+        "stop_reason": result.stop_reason,
+        "mse_threshold": result.mse_threshold,
+        "best_epoch": result.best_epoch,
+        "budget_s": result.budget_s,
         "seconds": result.seconds,
+        "message": result.describe(),
     }
     if args.json:
         write_text_atomic(Path(args.json), json.dumps(report, indent=2) + "\n")
-    state = "converged" if result.converged else "stopped at the epoch cap"
-    print(
-        f"{args.learner}: {state} after {result.epochs} epochs, MSE {result.mse:.4f} "
-        f"({result.mse_rad:.3e} rad²), {result.seconds:.2f} s → {out}"
-    )
+    print(f"{args.learner}: {result.describe()} → {out}")
     return 0
 
 
@@ -113,6 +119,12 @@ def register(subparsers) -> None:
     p.add_argument("--max-epochs", default=None, help="epoch cap (reservoir; default 1000)")
     p.add_argument("--mse-threshold", default=None, help="stop below this MSE (reservoir; default 0.2)")
     p.add_argument("--cycles", default=None, help="network iterations per sample (reservoir; default 10)")
+    p.add_argument(
+        "--budget",
+        default=None,
+        help=f"wall-time budget of the fit in seconds, 0 < S <= {limits.FIT_MAX_BUDGET_S:g} "
+        f"(default {TOOL_BUDGET_S:g}, as in the browser tool); out of time, the best epoch so far is kept",
+    )
     p.add_argument(
         "--paper-start",
         action="store_true",

@@ -66,6 +66,8 @@ class TrainPanel:
         if running:
             mse = "–" if t["mse"] is None else f"{t['mse']:.3f}"
             text = f"**Training** on {counted(t['samples'], 'sample')}: epoch {t['epoch']}/{t['max_epochs'] or '…'}, MSE {mse}"
+            if t.get("budget_s"):
+                text += f", {t.get('elapsed_s') or 0.0:.0f} s of the {t['budget_s']:g} s budget"
         elif t["message"]:
             text = t["message"]
         else:

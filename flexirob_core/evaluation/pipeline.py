@@ -19,7 +19,7 @@ from flexirob_core.evaluation.protocol import (
     run_points,
     summarise,
 )
-from flexirob_core.learning.base import FitProgress, FitResult, Learner, learner_class
+from flexirob_core.learning.base import FitProgress, FitResult, Learner, fit_within, learner_class
 from flexirob_core.persistence.session import Session
 from flexirob_core.teaching.tutor import TutorScript, VirtualTutor
 
@@ -58,13 +58,16 @@ def train(
     learner: str = "reservoir",
     seed: int = 0,
     progress: Callable[[FitProgress], None] | None = None,
+    budget: float | None = None,
     **config,
 ) -> tuple[Learner, FitResult]:
-    """Fit a learner on the session's samples (in this process) and store it in the session."""
+    """Fit a learner on the session's samples (in this process) and store it in the session.
+
+    ``budget``: wall-time budget of the fit, s (None: none — reproductions stay deterministic)."""
     x, q, _ = session.dataset()
     cls = learner_class(learner)
     model = cls(seed=seed, **config)
-    result = model.fit(x, q, progress)
+    result = fit_within(model, x, q, progress, budget)
     session.learner_name = learner
     session.learner_config = {"seed": seed, **config}
     session.model = model.export_params()  # its config carries the fit result

@@ -187,6 +187,7 @@ class SweepSpec:
     options: dict[str, dict[str, Any]] = field(default_factory=dict)
     option_axes: dict[str, dict[str, tuple]] = field(default_factory=dict)
     scene_texts: dict[str, str] = field(default_factory=dict, repr=False)
+    budget: float | None = None  # wall-time budget of each fit, s (table2; None: none)
 
     @property
     def n_tasks(self) -> int:
@@ -258,7 +259,7 @@ def _axis(where: str, values: Any) -> list:
 
 def parse_spec(data: dict, source: str = "<spec>") -> SweepSpec:
     """Validate a parsed TOML spec (docs/sweeps.md); raise SweepSpecError naming the field."""
-    _unknown(data, ("experiment", "name", "repetitions", "retries", "grid", "config", "learner"), "")
+    _unknown(data, ("experiment", "name", "repetitions", "retries", "budget", "grid", "config", "learner"), "")
     experiment = data.get("experiment")
     if experiment not in EXPERIMENTS:
         raise SweepSpecError(f"experiment: must be one of {', '.join(EXPERIMENTS)}, got {experiment!r}")
@@ -267,6 +268,7 @@ def parse_spec(data: dict, source: str = "<spec>") -> SweepSpec:
         raise SweepSpecError(f"name: must be a string of 1–100 characters, got {name!r}")
     repetitions = _int(data, "repetitions", "repetitions", 1, 1, MAX_REPETITIONS)
     retries = _int(data, "retries", "retries", 2, 0, MAX_RETRIES)
+    budget = _budget(data, experiment)
     grid = _table(data, "grid", "grid")
     _unknown(grid, ("setups", "learners", "seeds", "config", "learner"), "grid.")
 
@@ -355,11 +357,28 @@ def parse_spec(data: dict, source: str = "<spec>") -> SweepSpec:
         options=options,
         option_axes=option_axes,
         scene_texts=scene_texts,
+        budget=budget,
     )
     if spec.n_tasks > MAX_TASKS:
         raise SweepSpecError(f"grid: {spec.n_tasks} tasks, more than the bound {MAX_TASKS}")
     _check_learner_values(spec)
     return spec
+
+
+def _budget(data: dict, experiment: str) -> float | None:
+    """The spec's ``budget``: wall-time budget of each fit, s, within (0, limits.FIT_MAX_BUDGET_S]."""
+    from flexirob_core import limits
+
+    if "budget" not in data:
+        return None
+    v = data["budget"]
+    if experiment != "table2":
+        raise SweepSpecError("budget: only table2 fits a learner (the study's learners learn online in the loop)")
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise SweepSpecError(f"budget: must be a number of seconds, got {_type_name(v)} {v!r}")
+    if not (math.isfinite(v) and 0 < v <= limits.FIT_MAX_BUDGET_S):
+        raise SweepSpecError(f"budget: must be in (0, {limits.FIT_MAX_BUDGET_S:g}] s, got {v!r}")
+    return float(v)
 
 
 def _check_learner_values(spec: SweepSpec) -> None:
@@ -485,6 +504,8 @@ def expand(spec: SweepSpec) -> list[SweepTask]:
     for setup in setups:
         for cvalues in itertools.product(*spec.config_axes.values()):
             config = {**defaults, **spec.config, **dict(zip(spec.config_axes, cvalues, strict=True))}
+            if spec.budget is not None:  # only when given: the keys of specs without one stay as they were
+                config["budget"] = spec.budget
             for learner in spec.learners:
                 for opts in _option_combinations(spec, learner):
                     for seed in spec.seeds:
@@ -619,7 +640,7 @@ def run_table2_cell(task: SweepTask, taught: TaughtSetup, baseline: BaselineRun 
     _check_version(task)
     t0, c0 = time.perf_counter(), time.process_time()
     session = dataclasses.replace(taught.session)
-    model, fit = train(session, task.learner, seed=task.seed, **task.options)
+    model, fit = train(session, task.learner, seed=task.seed, budget=task.config.get("budget"), **task.options)
     t1 = time.perf_counter()
     boxes, points = _points(session, task.seed, task.config["training_points"], task.config["interpolation_points"])
     learned = _execute(session, points, model)

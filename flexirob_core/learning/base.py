@@ -13,7 +13,9 @@ sequence from a reset state. Parameters export as a JSON-able ``dict`` of config
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
+import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -22,7 +24,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from flexirob_core import limits
-from flexirob_core.errors import DatasetError, LearnerError
+from flexirob_core.errors import DatasetError, LearnerError, TrainingError
 
 
 @dataclass(frozen=True)
@@ -38,11 +40,38 @@ class FitProgress:
     mse: float
     mse_rad: float
     elapsed_s: float
+    budget_s: float | None = None  # the fit's wall-time budget, s (None: no budget)
+
+    def budget_words(self) -> str:
+        """The time in words: "3.2 s of the 20 s budget" (or "3.2 s" without a budget)."""
+        if self.budget_s is None:
+            return f"{self.elapsed_s:.1f} s"
+        return f"{self.elapsed_s:.1f} s of the {self.budget_s:g} s budget"
+
+
+#: Why a fit stopped (:attr:`FitResult.stop_reason`).
+STOP_CRITERION = "criterion"  # the MSE went below the learner's criterion
+STOP_EPOCHS = "epochs"  # the epoch cap was reached before the criterion
+STOP_BUDGET = "budget"  # the wall-time budget ran out before the criterion
+STOP_DONE = "done"  # a learner without a criterion made all its passes
+
+TRY_INSTEAD = (
+    "try more or cleaner samples (spread over each area, none taken while colliding), "
+    "or the esn-ridge learner (--learner esn-ridge), which fits in one pass"
+)
+"""What to try when a fit does not meet its criterion (part of :meth:`FitResult.describe`)."""
 
 
 @dataclass(frozen=True)
 class FitResult:
-    """Outcome of :meth:`Learner.fit`."""
+    """Outcome of :meth:`Learner.fit`.
+
+    ``mse`` / ``mse_rad`` are those of the model the learner keeps: the epoch that met the
+    criterion, or — when the fit stopped without meeting it — the best epoch so far
+    (``best_epoch``). ``epochs`` counts the epochs run. ``stop_reason`` is one of
+    :data:`STOP_CRITERION`, :data:`STOP_EPOCHS`, :data:`STOP_BUDGET`, :data:`STOP_DONE` (empty
+    in results written before it existed); :meth:`describe` says it in words.
+    """
 
     epochs: int
     mse: float
@@ -51,6 +80,131 @@ class FitResult:
     seconds: float
     samples: int
     mse_history: tuple[float, ...] = ()
+    stop_reason: str = ""
+    mse_threshold: float | None = None  # the learner's criterion (normalised MSE), if it has one
+    budget_s: float | None = None  # the fit's wall-time budget, s (None: no budget)
+    best_epoch: int = 0  # the epoch whose model is kept (0: the last one)
+    samples_seen: int | None = None  # samples an online pass took before the budget ran out (None: all)
+
+    def describe(self) -> str:
+        """The outcome in words: met or not, by how much (MSE reached vs criterion), what to try."""
+        epochs = f"{self.epochs} epoch" if self.epochs == 1 else f"{self.epochs} epochs"
+        took = f"{self.seconds:.1f} s"
+        if self.budget_s is not None:
+            took += f" of the {self.budget_s:g} s budget"
+        mse = f"MSE {self.mse:.3f} (normalised), {self.mse_rad:.4f} rad²"
+        thr = self.mse_threshold
+        if self.converged and self.stop_reason != STOP_BUDGET:
+            if thr is None:
+                return f"trained in {epochs}: {mse}, {took}"
+            first = " after the first pass over the data" if self.epochs == 1 else ""
+            return f"trained in {epochs} (the criterion MSE < {thr:g} was met{first}): {mse}, {took}"
+        if self.stop_reason == STOP_BUDGET:
+            why = f"the {self.budget_s:g} s time budget ran out after {epochs}"
+        else:
+            why = f"it stopped at the epoch cap of {epochs}"
+        if self.samples_seen is not None and self.samples_seen < self.samples:
+            why += f" and {self.samples_seen} of {self.samples} samples"
+        if thr is None:
+            return (
+                f"training stopped before the end: {why}; {mse}, {took}; the model of the samples seen is kept. "
+                f"Give a larger budget (--budget) or fewer samples, or {TRY_INSTEAD.split(', or ', 1)[1]}"
+            )
+        best = f"epoch {self.best_epoch}" if self.best_epoch else "the last epoch"
+        gap = self.mse - thr
+        ratio = f", {self.mse / thr:.1f}× the criterion" if thr > 0 else ""
+        larger = "; a larger budget (--budget) may help too" if self.stop_reason == STOP_BUDGET else ""
+        return (
+            f"the criterion was not met — {why}. The best model ({best}) reached MSE {self.mse:.3f} "
+            f"against the criterion {thr:g} ({gap:.3f} above it{ratio}) and is kept ({self.mse_rad:.4f} rad², "
+            f"{took}). To meet it, {TRY_INSTEAD}{larger}"
+        )
+
+
+FIT_CLOCK: Callable[[], float] = time.perf_counter
+"""The wall clock a :class:`Budget` counts on unless it is given one (tests put a fake one here)."""
+
+
+class BudgetSpent(Exception):
+    """Raised inside a fit by :meth:`Budget.check` once the budget is spent (the learner catches it)."""
+
+
+def check_budget(seconds: float | None, what: str = "budget") -> float | None:
+    """``seconds`` as a float within ``0 < s ≤ limits.FIT_MAX_BUDGET_S`` (None: no budget); else LearnerError."""
+    if seconds is None:
+        return None
+    if isinstance(seconds, bool) or not isinstance(seconds, (int, float)):
+        raise LearnerError(f"{what} must be a number of seconds, got {type(seconds).__name__} {seconds!r}")
+    s = float(seconds)
+    if not (math.isfinite(s) and 0.0 < s <= limits.FIT_MAX_BUDGET_S):
+        raise LearnerError(f"{what} must be in (0, {limits.FIT_MAX_BUDGET_S:g}] s, got {seconds!r}")
+    return s
+
+
+class Budget:
+    """A fit's wall-time budget: ``seconds`` (None: unlimited) counted on ``clock`` from :meth:`start`.
+
+    A learner's ``fit(..., budget=...)`` takes a number of seconds or a Budget (tests pass one with
+    a fake clock), turns it into a started Budget with :meth:`of`, and calls :meth:`check`
+    between units of work (an epoch, a chunk of a sweep, a sample): once the budget is spent it
+    raises :class:`BudgetSpent`, and the learner stops and keeps its best model so far.
+    """
+
+    def __init__(self, seconds: float | None = None, clock: Callable[[], float] | None = None) -> None:
+        self.seconds = check_budget(seconds)
+        self.clock = clock or FIT_CLOCK
+        self._t0 = self.clock()
+
+    @classmethod
+    def of(cls, budget: Budget | float | None) -> Budget:
+        b = budget if isinstance(budget, Budget) else cls(budget)
+        b.start()
+        return b
+
+    def start(self) -> None:
+        self._t0 = self.clock()
+
+    def elapsed(self) -> float:
+        return self.clock() - self._t0
+
+    @property
+    def spent(self) -> bool:
+        return self.seconds is not None and self.elapsed() >= self.seconds
+
+    def check(self) -> None:
+        """Raise :class:`BudgetSpent` if the budget is spent."""
+        if self.seconds is not None and self.elapsed() >= self.seconds:
+            raise BudgetSpent
+
+    def progress(self, epoch: int, max_epochs: int, mse: float, mse_rad: float) -> FitProgress:
+        """A progress report stamped with the elapsed time and this budget."""
+        return FitProgress(epoch, max_epochs, mse, mse_rad, self.elapsed(), self.seconds)
+
+
+def fit_within(
+    learner: Learner,
+    x: np.ndarray,
+    q: np.ndarray,
+    progress: ProgressCallback | None = None,
+    budget: Budget | float | None = None,
+) -> FitResult:
+    """``learner.fit`` with a budget, also for a learner whose ``fit`` takes no ``budget``.
+
+    Such a learner (written before budgets existed, docs/extending.md) is stopped from its
+    progress callback once the budget is spent: a :class:`TrainingError` saying so."""
+    if budget is None:
+        return learner.fit(x, q, progress)
+    if "budget" in inspect.signature(learner.fit).parameters:
+        return learner.fit(x, q, progress, budget=budget)
+    b = Budget.of(budget)
+
+    def guarded(p: FitProgress) -> None:
+        if progress is not None:
+            progress(dataclasses.replace(p, budget_s=b.seconds))
+        if b.spent:
+            raise TrainingError(f"{learner.name}: the {b.seconds:g} s time budget ran out after epoch {p.epoch}")
+
+    return learner.fit(x, q, guarded)
 
 
 ProgressCallback = Callable[[FitProgress], None]
@@ -100,8 +254,19 @@ class Learner(ABC):
         def __init__(self, config: Any = None, **overrides: Any) -> None: ...
 
     @abstractmethod
-    def fit(self, x: np.ndarray, q: np.ndarray, progress: ProgressCallback | None = None) -> FitResult:
-        """Train on samples x (n×3, m) → q (n×7, rad), in the given order."""
+    def fit(
+        self,
+        x: np.ndarray,
+        q: np.ndarray,
+        progress: ProgressCallback | None = None,
+        *,
+        budget: Budget | float | None = None,
+    ) -> FitResult:
+        """Train on samples x (n×3, m) → q (n×7, rad), in the given order.
+
+        ``budget``: wall-time budget in seconds (or a :class:`Budget`; None: none). A fit that
+        runs out of it stops and keeps its best model so far; its result says so
+        (``stop_reason`` :data:`STOP_BUDGET`, :meth:`FitResult.describe`)."""
 
     @abstractmethod
     def reset(self) -> None:

@@ -21,9 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexirob_core.errors import LearnerError, TrainingCancelled
+from flexirob_core.errors import LearnerError, TrainingCancelled, TrainingError
 from flexirob_core.learning.base import (
-    FitProgress,
+    STOP_DONE,
+    Budget,
+    BudgetSpent,
     FitResult,
     Learner,
     ProgressCallback,
@@ -97,17 +99,39 @@ class EsnRidgeLearner(Learner):
         self._h = (1.0 - a) * self._h + a * np.tanh(pre)
         return np.concatenate(([1.0], u, self._h))
 
-    def _states(self, u: np.ndarray) -> np.ndarray:
+    def _states(self, u: np.ndarray, budget: Budget | None = None) -> np.ndarray:
         self.reset()
-        return np.array([self._step(uk) for uk in u])
+        rows = []
+        for k, uk in enumerate(u):
+            if budget is not None and k % 1024 == 0:
+                budget.check()
+            rows.append(self._step(uk))
+        return np.array(rows)
 
-    def fit(self, x: np.ndarray, q: np.ndarray, progress: ProgressCallback | None = None) -> FitResult:
+    def fit(
+        self,
+        x: np.ndarray,
+        q: np.ndarray,
+        progress: ProgressCallback | None = None,
+        *,
+        budget: Budget | float | None = None,
+    ) -> FitResult:
+        """One pass: collect the states, solve the ridge readout. The ``budget`` is looked at
+        while the states are collected; spent before the solve, it is a :class:`TrainingError`
+        (one pass has no partial model to keep)."""
         x, q = validate_dataset(x, q, self.n_in, self.n_out)
+        clock = Budget.of(budget)
         t0 = time.perf_counter()
         self._fitted = False
         self.norm_x, self.norm_q = Normaliser.fit(x), Normaliser.fit(q)
         u, qn = self.norm_x.forward(x), self.norm_q.forward(q)
-        s = self._states(u)
+        try:
+            s = self._states(u, clock)
+        except BudgetSpent:
+            raise TrainingError(
+                f"esn-ridge: the {clock.seconds:g} s time budget ran out while reading {len(x)} samples "
+                "through the reservoir: give a larger budget (--budget) or fewer samples"
+            ) from None
         gram = s.T @ s + self.config.ridge * np.eye(s.shape[1])
         # C order: the same memory layout as after import, so predictions match bit for bit
         self.w_out = np.ascontiguousarray(np.linalg.solve(gram, s.T @ qn).T)
@@ -116,16 +140,25 @@ class EsnRidgeLearner(Learner):
         mse_rad = float(np.mean(err * err * self.norm_q.half_range**2))
         if not np.isfinite(mse):
             raise LearnerError("ridge readout is not finite (ill-conditioned data)")
-        seconds = time.perf_counter() - t0
         if progress is not None:
             try:
-                progress(FitProgress(1, 1, mse, mse_rad, seconds))
+                progress(clock.progress(1, 1, mse, mse_rad))
             except TrainingCancelled:
                 self._fitted = False
                 raise
         self._fitted = True
         self.reset()
-        self.result = FitResult(1, mse, mse_rad, True, time.perf_counter() - t0, len(x), (mse,))
+        self.result = FitResult(
+            1,
+            mse,
+            mse_rad,
+            True,
+            time.perf_counter() - t0,
+            len(x),
+            (mse,),
+            stop_reason=STOP_DONE,
+            budget_s=clock.seconds,
+        )
         return self.result
 
     def predict_one(self, x: np.ndarray) -> np.ndarray:

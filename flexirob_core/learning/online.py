@@ -16,8 +16,21 @@ from abc import abstractmethod
 
 import numpy as np
 
-from flexirob_core.errors import LearnerError
-from flexirob_core.learning.base import FitProgress, FitResult, Learner, ProgressCallback, validate_dataset
+from flexirob_core.errors import LearnerError, TrainingError
+from flexirob_core.learning.base import (
+    STOP_BUDGET,
+    STOP_DONE,
+    Budget,
+    BudgetSpent,
+    FitResult,
+    Learner,
+    ProgressCallback,
+    validate_dataset,
+)
+
+#: Samples the error of a budget-stopped fit is measured on (evenly spaced over those seen), so
+#: that measuring it costs a bounded time after the budget ran out.
+BUDGET_EVAL_SAMPLES = 1000
 
 
 def as_vector(v: np.ndarray, n: int | None, what: str, learner: str) -> np.ndarray:
@@ -88,20 +101,72 @@ class OnlineLearner(Learner):
         what streaming alone would guess from the first samples from the whole dataset instead
         (XCSF its input range, ISSGPR its length scales and prior mean). Default: nothing."""
 
-    def fit(self, x: np.ndarray, q: np.ndarray, progress: ProgressCallback | None = None) -> FitResult:
+    def fit(
+        self,
+        x: np.ndarray,
+        q: np.ndarray,
+        progress: ProgressCallback | None = None,
+        *,
+        budget: Budget | float | None = None,
+    ) -> FitResult:
+        """Stream the dataset through :meth:`update` (``fit_passes`` times), then measure the error.
+
+        With a ``budget`` (s) the stream stops at the sample where it is spent and keeps the model
+        of the samples seen; its error is then measured on at most :data:`BUDGET_EVAL_SAMPLES` of
+        them, evenly spaced (``samples_seen`` in the result says how far it got)."""
         x, q = validate_dataset(x, q, n_in=self.n_in or np.shape(x)[-1], n_out=self.n_out or np.shape(q)[-1])
+        clock = Budget.of(budget)
         if self.n_updates == 0:
             self._prepare_batch(x, q)
         t0 = time.perf_counter()
         scale = np.var(q, axis=0).sum() or 1.0
         mse_rad = float("nan")
-        history = []
+        history: list[float] = []
+        seen = len(x)
+        passes = 0
         for p in range(1, self.fit_passes + 1):
-            for xi, qi in zip(x, q, strict=False):
-                self.update(xi, qi)
+            k = 0
+            try:
+                for k in range(len(x)):
+                    clock.check()
+                    self.update(x[k], q[k])
+            except BudgetSpent:
+                seen = k if p == 1 else len(x)
+                if self.n_updates == 0:
+                    raise TrainingError(
+                        f"{self.name}: the {clock.seconds:g} s time budget ran out before the first sample was "
+                        "learned: give a larger budget (--budget)"
+                    ) from None
+                idx = np.unique(np.linspace(0, seen - 1, min(seen, BUDGET_EVAL_SAMPLES)).round().astype(int))
+                err = np.array([self.predict_one(xi) for xi in x[idx]]) - q[idx]
+                mse_rad = float(np.mean(err**2))
+                history.append(mse_rad * q.shape[1] / scale)
+                return FitResult(
+                    passes,
+                    history[-1],
+                    mse_rad,
+                    False,
+                    time.perf_counter() - t0,
+                    len(x),
+                    tuple(history),
+                    stop_reason=STOP_BUDGET,
+                    budget_s=clock.seconds,
+                    samples_seen=seen,
+                )
+            passes = p
             err = np.array([self.predict_one(xi) for xi in x]) - q
             mse_rad = float(np.mean(err**2))
             history.append(mse_rad * q.shape[1] / scale)
             if progress is not None:
-                progress(FitProgress(p, self.fit_passes, history[-1], mse_rad, time.perf_counter() - t0))
-        return FitResult(self.fit_passes, history[-1], mse_rad, True, time.perf_counter() - t0, len(x), tuple(history))
+                progress(clock.progress(p, self.fit_passes, history[-1], mse_rad))
+        return FitResult(
+            self.fit_passes,
+            history[-1],
+            mse_rad,
+            True,
+            time.perf_counter() - t0,
+            len(x),
+            tuple(history),
+            stop_reason=STOP_DONE,
+            budget_s=clock.seconds,
+        )

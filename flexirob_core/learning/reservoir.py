@@ -75,9 +75,13 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from flexirob_core.errors import LearnerError, TrainingCancelled
+from flexirob_core.errors import LearnerError, TrainingCancelled, TrainingError
 from flexirob_core.learning.base import (
-    FitProgress,
+    STOP_BUDGET,
+    STOP_CRITERION,
+    STOP_EPOCHS,
+    Budget,
+    BudgetSpent,
     FitResult,
     Learner,
     ProgressCallback,
@@ -101,6 +105,11 @@ BACKENDS = ("auto", "numba", "numpy")
 
 PAPER_CYCLES = 100
 """Table I's "cycles"."""
+
+CHUNK_ITERATIONS = 20_000
+"""Network iterations between two looks at a fit's budget within a sweep (≈ 0.2–0.4 s): a sweep
+of a large dataset runs in chunks (the state carries over, so the result is the same bit for
+bit); a sweep of up to 2000 samples × 10 cycles is one chunk."""
 
 FAST_START: dict[str, float] = {"gain_init": 80.0, "bias_init": -5.0, "mu": 0.05, "eta_bpdc": 0.05}
 """Documented option for fast training (off by default; ``ReservoirConfig.fast()``).
@@ -258,22 +267,31 @@ class ReservoirLearner(Learner):
         self._y = np.zeros(self.config.n_reservoir)
         self._q_fb = np.zeros(self.n_out)  # normalised output 0 = centre of the trained range
 
-    def _sweep(self, u: np.ndarray, target: np.ndarray | None) -> np.ndarray:
+    def _sweep(self, u: np.ndarray, target: np.ndarray | None, budget: Budget | None = None) -> np.ndarray:
         """Run the normalised sequence u (n×3) from a reset state; adapt if ``target`` is given.
 
-        Returns the normalised output q̂ (n×7) of the last iteration of every sample.
+        Returns the normalised output q̂ (n×7) of the last iteration of every sample. With a
+        ``budget``, raises :class:`BudgetSpent` between chunks once it is spent.
         """
         if self.backend == "numpy":
-            return self._sweep_numpy(u, target)
+            return self._sweep_numpy(u, target, budget)
         self.reset()
         drive = u @ self.w_inp.T  # same numpy product as the reference path
-        return self._run_kernel(drive, target)
+        return self._run_kernel(drive, target, budget)
 
-    def _run_kernel(self, drive: np.ndarray, target: np.ndarray | None) -> np.ndarray:
+    def _run_kernel(self, drive: np.ndarray, target: np.ndarray | None, budget: Budget | None = None) -> np.ndarray:
         """Run the compiled kernel from the current state (self._y, self._q_fb) and keep its end state."""
         self._own_arrays()
-        out, self._y, self._q_fb = self._kernel(drive, target, self.w_out, self.gain, self.bias, self._y, self._q_fb)
+        out, self._y, self._q_fb = self._kernel(
+            drive, target, self.w_out, self.gain, self.bias, self._y, self._q_fb, budget
+        )
         return out
+
+    def _chunk(self, budget: Budget | None) -> int:
+        """Samples per chunk of a sweep: all of them without a budget."""
+        if budget is None or budget.seconds is None:
+            return 1 << 62
+        return max(1, CHUNK_ITERATIONS // self.config.cycles)
 
     def _own_arrays(self) -> None:
         # The kernel updates w_out, gain and bias in place: make sure they are the learner's own
@@ -288,11 +306,13 @@ class ReservoirLearner(Learner):
             ):
                 setattr(self, name, np.array(arr, dtype=np.float64, order="C"))
 
-    def _kernel(self, drive, target, w_out, gain, bias, y=None, q_fb=None):
+    def _kernel(self, drive, target, w_out, gain, bias, y=None, q_fb=None, budget: Budget | None = None):
         """One compiled sweep over ``drive`` with explicit weights and start state (default: reset).
 
         Adapts ``w_out``, ``gain``, ``bias`` in place if ``target`` is given; touches nothing of
         self otherwise, so it can run in a thread beside another sweep. Returns (q̂, y, q_fb).
+        With a ``budget`` the sweep runs in chunks and raises :class:`BudgetSpent` before a chunk
+        once the budget is spent.
         """
         c = self.config
         adapt = target is not None
@@ -301,31 +321,37 @@ class ReservoirLearner(Learner):
         q_fb = np.zeros(self.n_out) if q_fb is None else np.array(q_fb, dtype=np.float64)
         out = np.empty((len(drive), self.n_out))
         perm, jd_ptr, jd_col, jd_val = self._w_res_parts
-        _sweep_kernel(
-            np.ascontiguousarray(drive, dtype=np.float64),
-            tgt,
-            adapt,
-            adapt and c.teacher_forcing,
-            c.cycles,
-            perm,
-            jd_ptr,
-            jd_col,
-            jd_val,
-            self._w_fb_t,
-            w_out,
-            gain,
-            bias,
-            y,
-            q_fb,
-            c.eta_bpdc,
-            c.eta_ip,
-            2.0 + 1.0 / c.mu,
-            1.0 / c.mu,
-            out,
-        )
+        drive = np.ascontiguousarray(drive, dtype=np.float64)
+        step = self._chunk(budget)
+        for k0 in range(0, len(drive), step):
+            if budget is not None:
+                budget.check()
+            k1 = min(k0 + step, len(drive))
+            _sweep_kernel(
+                drive[k0:k1],
+                tgt[k0:k1] if adapt else tgt,
+                adapt,
+                adapt and c.teacher_forcing,
+                c.cycles,
+                perm,
+                jd_ptr,
+                jd_col,
+                jd_val,
+                self._w_fb_t,
+                w_out,
+                gain,
+                bias,
+                y,
+                q_fb,
+                c.eta_bpdc,
+                c.eta_ip,
+                2.0 + 1.0 / c.mu,
+                1.0 / c.mu,
+                out[k0:k1],
+            )
         return out, y, q_fb
 
-    def _sweep_numpy(self, u: np.ndarray, target: np.ndarray | None) -> np.ndarray:
+    def _sweep_numpy(self, u: np.ndarray, target: np.ndarray | None, budget: Budget | None = None) -> np.ndarray:
         """The numpy reference of :meth:`_sweep`."""
         c = self.config
         self.reset()
@@ -339,7 +365,10 @@ class ReservoirLearner(Learner):
         k_y2 = 2.0 + 1.0 / mu
         inv_mu = 1.0 / mu
         tf = adapt and c.teacher_forcing
+        step = self._chunk(budget)
         for k in range(len(u)):
+            if budget is not None and k % step == 0:
+                budget.check()
             d = drive[k]
             for _ in range(c.cycles):
                 x = d + w_res @ y + w_fb @ q_fb
@@ -388,14 +417,26 @@ class ReservoirLearner(Learner):
         return self.norm_q.inverse(self._sweep(self.norm_x.forward(x), None))
 
     # --- training -----------------------------------------------------------------------------
-    def fit(self, x: np.ndarray, q: np.ndarray, progress: ProgressCallback | None = None) -> FitResult:
-        """Epochs of (adapting sweep, evaluation sweep) until MSE < threshold or the epoch cap.
+    def fit(
+        self,
+        x: np.ndarray,
+        q: np.ndarray,
+        progress: ProgressCallback | None = None,
+        *,
+        budget: Budget | float | None = None,
+    ) -> FitResult:
+        """Epochs of (adapting sweep, evaluation sweep) until MSE < threshold, the epoch cap, or the budget.
 
-        Starts from the seed's initial weights, so refitting is deterministic. If ``progress``
-        raises :class:`TrainingCancelled` the learner is left unfitted and the error propagates.
+        Starts from the seed's initial weights, so refitting is deterministic. A fit that stops
+        without meeting the criterion (epoch cap, or ``budget`` seconds of wall time spent — looked
+        at between chunks of a sweep, :data:`CHUNK_ITERATIONS`) keeps the weights of its best
+        epoch (lowest evaluation MSE). A budget spent before the first epoch's evaluation is a
+        :class:`TrainingError` (there is no model to keep). If ``progress`` raises
+        :class:`TrainingCancelled` the learner is left unfitted and the error propagates.
         """
         x, q = validate_dataset(x, q, self.n_in, self.n_out)
         c = self.config
+        clock = Budget.of(budget)
         t0 = time.perf_counter()
         self._init_weights()
         self._fitted = False
@@ -406,6 +447,9 @@ class ReservoirLearner(Learner):
         mse = mse_rad = float("inf")
         converged = False
         epoch = 0
+        stop_reason = STOP_EPOCHS
+        # the best epoch so far: (mse, mse_rad, epoch, (w_out, gain, bias))
+        best: tuple[float, float, int, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
         # With the compiled kernel (it releases the GIL) the evaluation sweep of epoch e runs on a
         # snapshot of the weights in a second thread while the main thread already runs the
         # adapting sweep of epoch e + 1; if epoch e stops the fit, the snapshot is put back. The
@@ -417,9 +461,9 @@ class ReservoirLearner(Learner):
         def adapting_sweep() -> None:
             if c.shuffle:
                 idx = order_rng.permutation(len(u))
-                self._sweep(u[idx], qn[idx])
+                self._sweep(u[idx], qn[idx], clock)
             else:
-                self._sweep(u, qn)
+                self._sweep(u, qn, clock)
 
         try:
             with np.errstate(over="ignore"):  # exp overflow saturates the logistic to 0, harmless
@@ -430,13 +474,16 @@ class ReservoirLearner(Learner):
                         self._own_arrays()
                         snapshot = (self.w_out.copy(), self.gain.copy(), self.bias.copy())
                         drive = u @ self.w_inp.T  # as in _sweep
-                        evaluation = pool.submit(self._kernel, drive, None, *snapshot)
+                        evaluation = pool.submit(self._kernel, drive, None, *snapshot, None, None, clock)
+                        look_ahead: BaseException | None = None
                         try:
                             adapting_sweep()  # epoch + 1, on the live arrays
-                        finally:
-                            q_eval = evaluation.result()[0]
+                        except BudgetSpent as exc:
+                            look_ahead = exc  # epoch's own evaluation may still have finished
+                        q_eval = evaluation.result()[0]  # BudgetSpent if the evaluation ran out
                     else:
-                        q_eval = self._sweep(u, None)
+                        look_ahead = None
+                        q_eval = self._sweep(u, None, clock)
                     err = q_eval - qn
                     mse = float(np.mean(np.sum(err * err, axis=1)))
                     mse_rad = float(np.mean(err * err * scale2))
@@ -446,22 +493,52 @@ class ReservoirLearner(Learner):
                     if not np.isfinite(mse):
                         raise LearnerError(f"training diverged at epoch {epoch} (MSE is not finite)")
                     history.append(mse)
+                    if best is None or mse < best[0]:
+                        weights = snapshot or (self.w_out.copy(), self.gain.copy(), self.bias.copy())
+                        best = (mse, mse_rad, epoch, weights)
                     if progress is not None:
-                        progress(FitProgress(epoch, c.max_epochs, mse, mse_rad, time.perf_counter() - t0))
+                        progress(clock.progress(epoch, c.max_epochs, mse, mse_rad))
                     if mse < c.mse_threshold:
                         converged = True
+                        stop_reason = STOP_CRITERION
                         break
+                    if look_ahead is not None:
+                        raise look_ahead
                     if snapshot is None and epoch < c.max_epochs:
                         adapting_sweep()  # epoch + 1
         except TrainingCancelled:
             self._fitted = False
             raise
+        except BudgetSpent:
+            stop_reason = STOP_BUDGET
+            if best is None:
+                self._fitted = False
+                raise TrainingError(
+                    f"the {clock.seconds:g} s time budget ran out before the first epoch of {len(x)} samples "
+                    "finished: give a larger budget (--budget) or fewer samples, or try the esn-ridge learner "
+                    "(--learner esn-ridge)"
+                ) from None
         finally:
             if pool is not None:
                 pool.shutdown(wait=True)
+        best_epoch = epoch
+        if not converged and best is not None:  # keep the best epoch so far
+            mse, mse_rad, best_epoch, (self.w_out, self.gain, self.bias) = best
         self._fitted = True
         self.reset()
-        self.result = FitResult(epoch, mse, mse_rad, converged, time.perf_counter() - t0, len(x), tuple(history))
+        self.result = FitResult(
+            len(history),
+            mse,
+            mse_rad,
+            converged,
+            time.perf_counter() - t0,
+            len(x),
+            tuple(history),
+            stop_reason=stop_reason,
+            mse_threshold=c.mse_threshold,
+            budget_s=clock.seconds,
+            best_epoch=best_epoch,
+        )
         return self.result
 
     @property

@@ -18,7 +18,10 @@ The worker is the browser tool's way to train, so its fits start from :data:`TOO
 the reservoir the documented fast start (:data:`~flexirob_core.learning.reservoir.FAST_START`,
 docs/reservoir.md: the paper's criterion in well under a second on taught sessions where Table
 I's start needs up to ≈ 900 epochs). The caller's options override it; ``tool_start=False`` gives
-the learner's own defaults (the paper's values, as ``flexirob reproduce`` uses them).
+the learner's own defaults (the paper's values, as ``flexirob reproduce`` uses them). Every
+worker's fit has a wall-time budget (``budget_s``, default :data:`TOOL_BUDGET_S`): a fit that
+cannot meet its criterion in time stops, keeps its best epoch and says so in its result
+(:meth:`~flexirob_core.learning.base.FitResult.describe`).
 
 Use::
 
@@ -41,7 +44,15 @@ import numpy as np
 
 from flexirob_core import errors
 from flexirob_core.errors import FlexirobError, LearnerError, TrainingCancelled, TrainingError
-from flexirob_core.learning.base import FitProgress, FitResult, Learner, learner_class, validate_dataset
+from flexirob_core.learning.base import (
+    FitProgress,
+    FitResult,
+    Learner,
+    check_budget,
+    fit_within,
+    learner_class,
+    validate_dataset,
+)
 from flexirob_core.learning.reservoir import FAST_START
 
 if TYPE_CHECKING:
@@ -56,18 +67,23 @@ if TYPE_CHECKING:
 TOOL_START: dict[str, dict[str, Any]] = {"reservoir": dict(FAST_START)}
 """Options a worker's fit starts from, per learner, under the caller's options (module docstring)."""
 
+TOOL_BUDGET_S = 20.0
+"""Wall-time budget of a worker's fit, s, unless the caller gives another (the browser tool's)."""
+
 CANCEL_GRACE_S = 0.4
 """Seconds between SIGTERM and SIGKILL on cancel; the child is gone well within 1 s."""
 
 
-def _child_main(conn: Connection, name: str, options: dict[str, Any], x: np.ndarray, q: np.ndarray) -> None:
+def _child_main(
+    conn: Connection, name: str, options: dict[str, Any], x: np.ndarray, q: np.ndarray, budget_s: float | None = None
+) -> None:
     """Entry point of the child process (top level so that ``spawn`` can import it)."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C belongs to the caller, who cancels us
     try:
         learner = learner_class(name)(**options)
-        result = learner.fit(x, q, lambda p: conn.send(("progress", dataclasses.asdict(p))))
+        result = fit_within(learner, x, q, lambda p: conn.send(("progress", dataclasses.asdict(p))), budget_s)
         config, arrays = learner.export_params()
         conn.send(("done", config, arrays, dataclasses.asdict(result)))
     except BaseException as exc:  # report everything; the caller decides what it means
@@ -91,8 +107,10 @@ class TrainingWorker:
         context: str = "spawn",
         *,
         tool_start: bool = True,
+        budget_s: float | None = TOOL_BUDGET_S,
     ) -> None:
         learner_class(learner)  # unknown name → LearnerError now, not in the child
+        self.budget_s = check_budget(budget_s, "the training budget")  # out of bounds → LearnerError now
         self.x, self.q = validate_dataset(x, q)  # bad data → DatasetError now
         self.learner_name = learner
         start = TOOL_START.get(learner, {}) if tool_start else {}
@@ -117,7 +135,7 @@ class TrainingWorker:
             self._proc = self._ctx.Process(
                 target=_child_main,
                 name=f"flexirob-train-{self.learner_name}",
-                args=(child, self.learner_name, self.options, self.x, self.q),
+                args=(child, self.learner_name, self.options, self.x, self.q, self.budget_s),
                 daemon=True,
             )
             self._started_at = time.monotonic()
