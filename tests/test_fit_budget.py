@@ -180,6 +180,16 @@ def test_the_worker_has_the_tools_budget_and_reports_it(hard):
     assert seen and seen[-1].budget_s == TOOL_BUDGET_S
 
 
+def test_the_command_line_bar_shows_the_budget():
+    import io
+
+    from app.cli.train import ProgressBar
+
+    stream = io.StringIO()
+    ProgressBar(stream)(FitProgress(3, 1000, 0.5, 0.01, 4.2, 20.0))
+    assert "epoch 3/1000" in stream.getvalue() and "4.2 s of the 20 s budget" in stream.getvalue()
+
+
 def test_the_train_panel_state_shows_the_budget():
     t = TrainingState(state="running", samples=300, budget_s=20.0)
     t.progress(FitProgress(3, 1000, 0.5, 0.01, 4.2, 20.0))
