@@ -124,6 +124,7 @@ def test_mcap_topics_counts_times_and_transforms(recorded, tmp_path):
             assert np.abs(R - R_fk).max() < 1e-6, frame
         hand = tf["hand"]
         assert hand.parent_frame_id == robot.spec.ee_frame
+        assert [hand.translation.x, hand.translation.y, hand.translation.z] == list(s.tool_offset)
         pose = topics["/hand/pose"][1][i][1]
         assert pose.frame_id == "world"
         assert np.allclose(
