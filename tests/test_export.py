@@ -25,6 +25,7 @@ STREAM_TOPICS = {
     "/elbow/pose": "foxglove.PoseInFrame",
     "/interaction/forces": "foxglove.SceneUpdate",
     "/interaction/force/hand": "foxglove.Vector3",
+    "/interaction/force_series": "sensor_msgs/msg/JointState",
     "/mode": "foxglove.Log",
     "/trajectories": "foxglove.SceneUpdate",
     "/collisions": "foxglove.Log",
@@ -139,6 +140,15 @@ def test_mcap_topics_counts_times_and_transforms(recorded, tmp_path):
     for axis in range(3):
         assert np.allclose(np.interp(np.array(expected_ns, float), kept_t, kept_f[:, axis]), full[:, axis], atol=1e-9)
     assert len(kept) < len(s)  # the still stretches are not repeated
+    # ... and as one ROS 2 JointState of all handles (effort = force, N), Rerun's scalar series.
+    series = topics["/interaction/force_series"][1]
+    assert list(series[0][1].name) == [f"{h}.{a}" for h in s.handles for a in "xyz"]
+    assert not series[0][1].position and not series[0][1].velocity
+    ser_t = np.array([ns for ns, _ in series], float)
+    ser_f = np.array([m.effort for _, m in series])
+    flat = s.columns["force"].reshape(len(s), -1).astype(float)
+    for col in range(flat.shape[1]):
+        assert np.allclose(np.interp(np.array(expected_ns, float), ser_t, ser_f[:, col]), flat[:, col], atol=1e-9)
     arrows = topics["/interaction/forces"][1]
     pulled = np.linalg.norm(s.columns["force"], axis=2).max(axis=1) > 1e-6
     assert len(arrows) >= int(pulled.sum()) > 0

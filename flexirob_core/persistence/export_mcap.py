@@ -26,6 +26,9 @@ said otherwise:
 ``/interaction/force/<h>``  foxglove.Vector3            handle h's force, N (for plots): each
                                                         row where it changes and the rows either
                                                         side (the 50 Hz series' lines exactly)
+``/interaction/force_series``  sensor_msgs/msg/JointState  every handle's force as ``effort`` (N),
+                            (ROS 2, CDR)                named ``hand.x`` … ``wrist.z``: Rerun's
+                                                        scalar series; rows as for the Vector3s
 ``/mode``                   foxglove.Log                one per mode change of the stream rows
 ``/trajectories``           foxglove.SceneUpdate        planned path (grey) at its start; planned
                                                         + executed (green, red if it collided) at
@@ -439,11 +442,14 @@ def _cdr_string(buf: bytearray, text: str) -> None:
 
 
 def _cdr_array_header(buf: bytearray, count: int, align: int) -> int:
-    """Append a sequence length (uint32) and pad to ``align``; return the offset of the first element."""
+    """Append a sequence length (uint32) and pad to ``align``; return the offset of the first element.
+
+    An empty sequence gets no padding: CDR aligns an element, and there is none.
+    """
     while (len(buf) - 4) % 4:
         buf.append(0)
     buf += count.to_bytes(4, "little")
-    while (len(buf) - 4) % align:
+    while count and (len(buf) - 4) % align:
         buf.append(0)
     return len(buf)
 
@@ -472,22 +478,34 @@ def ros2_string_cdr(text: str) -> bytes:
     return bytes(buf)
 
 
-def _joint_state_rows(names: tuple[str, ...], ns: np.ndarray, q: np.ndarray, dq: np.ndarray) -> list[bytes]:
-    """ROS 2 ``sensor_msgs/msg/JointState`` messages in CDR, one row each: (n, L) uint8."""
-    nq = len(names)
+def _joint_state_rows(
+    names: tuple[str, ...],
+    ns: np.ndarray,
+    position: np.ndarray | None,
+    velocity: np.ndarray | None,
+    effort: np.ndarray | None = None,
+) -> list[bytes]:
+    """ROS 2 ``sensor_msgs/msg/JointState`` messages in CDR, one per row of ``ns``.
+
+    ``position``, ``velocity``, ``effort``: (n, len(names)) arrays or None (an empty sequence).
+    Every row has the same layout, so all are written into one (n, L) byte array at once.
+    """
+    k = len(names)
     buf = bytearray(b"\x00\x01\x00\x00")
     buf += bytes(8)  # header.stamp: sec (int32), nanosec (uint32), filled in per row
     _cdr_string(buf, "")  # header.frame_id
     while (len(buf) - 4) % 4:
         buf.append(0)
-    buf += nq.to_bytes(4, "little")
+    buf += k.to_bytes(4, "little")
     for name in names:
         _cdr_string(buf, name)
-    pos_at = _cdr_array_header(buf, nq, 8)
-    buf += bytes(8 * nq)
-    vel_at = _cdr_array_header(buf, nq, 8)
-    buf += bytes(8 * nq)
-    _cdr_array_header(buf, 0, 8)  # effort: none
+    at: list[tuple[int, np.ndarray]] = []
+    for values in (position, velocity, effort):
+        count = 0 if values is None else k
+        offset = _cdr_array_header(buf, count, 8)
+        buf += bytes(8 * count)
+        if values is not None:
+            at.append((offset, values))
     n = len(ns)
     rows = np.tile(np.frombuffer(bytes(buf), np.uint8), (n, 1))
     sec, nsec = np.divmod(ns, 1_000_000_000)
@@ -495,8 +513,8 @@ def _joint_state_rows(names: tuple[str, ...], ns: np.ndarray, q: np.ndarray, dq:
     stamp[:, 0] = sec.astype("<i4").view("<u4")
     stamp[:, 1] = nsec
     rows[:, 4:12] = stamp.view(np.uint8).reshape(n, 8)
-    rows[:, pos_at : pos_at + 8 * nq] = np.ascontiguousarray(q, "<f8").view(np.uint8).reshape(n, 8 * nq)
-    rows[:, vel_at : vel_at + 8 * nq] = np.ascontiguousarray(dq, "<f8").view(np.uint8).reshape(n, 8 * nq)
+    for offset, values in at:
+        rows[:, offset : offset + 8 * k] = np.ascontiguousarray(values, "<f8").view(np.uint8).reshape(n, 8 * k)
     return _split_rows(rows)
 
 
@@ -695,6 +713,17 @@ def _stream(w: _Writer, s: StateStream, robot: Any, t0: float) -> None:
         moved = np.r_[True, (f[1:] != f[:-1]).any(axis=1)]
         keep = moved | np.r_[moved[1:], True]
         forces.append((f"/interaction/force/{h}", keep, _split_rows(_pb_doubles(f))))
+    # All handles' forces as one ROS 2 JointState (names hand.x … wrist.z, effort = force, N):
+    # the type Rerun turns into scalar series (it does not plot a Foxglove Vector3), on the rows
+    # where any handle's force changes and the rows either side.
+    any_keep = np.logical_or.reduce([keep for _, keep, _ in forces]) if forces else np.zeros(n, bool)
+    force_names = tuple(f"{h}.{a}" for h in s.handles for a in "xyz")
+    sel = np.flatnonzero(any_keep)
+    series_rows = _joint_state_rows(force_names, ns[sel], None, None, force[sel].reshape(len(sel), -1))
+    series: list[bytes] = [b""] * n
+    for j, row in enumerate(sel.tolist()):
+        series[row] = series_rows[j]
+    forces.append(("/interaction/force_series", any_keep, series))
     tf_schema, pose_schema, vec_schema = (
         m.FrameTransforms.get_schema(),
         m.PoseInFrame.get_schema(),
@@ -705,7 +734,11 @@ def _stream(w: _Writer, s: StateStream, robot: Any, t0: float) -> None:
         ("/tf", tf_schema, "protobuf", tf, None),
         ("/joint_states", js_schema, "cdr", js, None),
         *((topic, pose_schema, "protobuf", r, None) for topic, r in poses.items()),
-        *((topic, vec_schema, "protobuf", r, keep) for topic, keep, r in forces),
+        *(
+            (topic, js_schema if topic == "/interaction/force_series" else vec_schema, enc, r, keep)
+            for topic, keep, r in forces
+            for enc in ["cdr" if topic == "/interaction/force_series" else "protobuf"]
+        ),
     ]
     every = [(w.channel(topic, schema, enc).base.log, data) for topic, schema, enc, data, keep in rows if keep is None]
     some = [
