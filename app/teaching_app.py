@@ -938,7 +938,9 @@ class TeachingApp:
                 self._drag_owner = None
             settle = not self._dragging and self._pull is None and cell.mode is Mode.GRAVITY_COMPENSATION
             if target is not None and settle:
-                settle = GuidedPull(target, target, cell.t, timeout=SETTLE_S, tolerance=SETTLE_TOLERANCE_M)
+                settle = GuidedPull(
+                    target, target, cell.t, timeout=SETTLE_S, tolerance=SETTLE_TOLERANCE_M, min_duration=0.02
+                )
                 self._start_pull(client_id, {handle: target}, None)
                 assert self._pull is not None
                 self._pull.guide, self._pull.handle, self._pull.until = settle, handle, cell.t + SETTLE_S
