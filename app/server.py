@@ -8,12 +8,14 @@ port, prints both URLs and runs until interrupted.
 from __future__ import annotations
 
 import os
+import signal
 import socket
 import sys
 import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import viser
 
@@ -188,6 +190,14 @@ def start(
     return Running(app, server, view, tablet, f"http://{_url_host(host)}:{port}/", tablet_url)
 
 
+def _ignore_stop_signals() -> dict[int, Any]:
+    """From now on SIGINT and SIGTERM do nothing (the stop is under way and bounded); the handlers
+    they had. Only the main thread may set handlers: elsewhere nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    return {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+
 def serve(fast_exit: bool = True, **kwargs) -> int:
     """Run until Ctrl-C or SIGTERM, then stop everything (autosave included) and exit.
 
@@ -208,10 +218,13 @@ def serve(fast_exit: bool = True, **kwargs) -> int:
     except KeyboardInterrupt:
         pass
     finally:
+        handlers = _ignore_stop_signals()  # a second Ctrl-C or SIGTERM must not cut the autosave short
         running.stop()
         print("flexirob serve: stopped (session saved)", flush=True)
     if fast_exit:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(0)
+    for sig, handler in handlers.items():
+        signal.signal(sig, handler)
     return 0

@@ -85,6 +85,38 @@ def test_sigterm_with_idle_keepalive_connections_and_a_websocket_exits_0_and_sav
     assert session.stream is not None and session.stream.t_end >= seen["t"] - 0.1  # recorded until the stop
 
 
+@pytest.mark.slow
+def test_a_second_signal_during_the_stop_does_not_cut_the_autosave_short(tmp_path):
+    """Ctrl-C pressed twice (or SIGTERM then SIGINT): the stop goes on, exits 0 and saves."""
+    import time
+
+    port, sessions = free_port_pair(), tmp_path / "sessions"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app", "serve", "--port", str(port), "--sessions", str(sessions), "--light"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            if "flexirob serve: ready" in line:
+                break
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.05)  # the first one has started the stop (it takes longer than this)
+        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=60)  # a hang guard, not a timing check
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, out
+    assert "flexirob serve: stopped (session saved)" in out and "interrupted" not in out
+    assert validate_session_file(sessions / "last.flexirob").scene_name == "A"
+
+
 class _Part:
     def __init__(self, log: list[str], name: str) -> None:
         self.log, self.name = log, name

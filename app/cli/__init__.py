@@ -14,14 +14,16 @@ from flexirob_core.errors import FlexirobError
 VERB_MODULES = ["scenes", "train", "predict", "teach", "evaluate", "reproduce", "serve", "study", "sweep", "export"]
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every verb, or of verb ``only`` alone (``main`` passes the verb typed: importing
+    every verb's module would import the learners, numba … before ``flexirob serve`` starts)."""
     parser = argparse.ArgumentParser(
         prog="flexirob", description="Teach a simulated KUKA LWR IV null-space constraints by physical interaction."
     )
     parser.add_argument("--version", action="version", version=f"flexirob {__version__}")
     sub = parser.add_subparsers(dest="verb", metavar="VERB")
     sub.required = True
-    for name in VERB_MODULES:
+    for name in VERB_MODULES if only is None else [only]:
         try:
             module = importlib.import_module(f"app.cli.{name}")
         except ModuleNotFoundError as exc:
@@ -33,8 +35,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    words = sys.argv[1:] if argv is None else argv
+    verb = words[0] if words and words[0] in VERB_MODULES else None  # else: --help, --version, a typo
+    parser = build_parser(verb)
+    args = parser.parse_args(words)
     try:
         return int(args.func(args) or 0)
     except FlexirobError as exc:

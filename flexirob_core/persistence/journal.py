@@ -94,6 +94,27 @@ def _decode(line: bytes) -> dict[str, Any] | None:
     return rec if isinstance(rec, dict) and isinstance(rec.get("k"), str) else None
 
 
+def _ends_closed(path: Path) -> bool:
+    """True if the last line of the journal at ``path`` is a good ``close`` record: it ended cleanly,
+    known from its tail alone (a restart after a clean stop need not replay the whole file)."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(0, os.SEEK_END)
+            size = f.tell()
+            f.seek(max(0, size - _TAIL_BYTES))
+            tail = f.read()
+    except OSError:
+        return False
+    if not tail.endswith(b"\n"):
+        return False
+    last = tail[tail.rfind(b"\n", 0, len(tail) - 1) + 1 :]
+    rec = _decode(last)
+    return rec is not None and rec["k"] == "close"
+
+
+_TAIL_BYTES = 256  # a close record is 23 bytes
+
+
 def _is_complete(path: Path) -> bool:
     """True if the journal at ``path`` ended cleanly (last good record is close, or saved with nothing after)."""
     _, report = _replay(path)
@@ -584,5 +605,8 @@ class SessionJournal:
 
         None means: no journal, or it ended cleanly (closed, or saved with nothing after). A torn
         last record is dropped; an area still open at the crash comes back as a finished area.
+        A journal whose last record is ``close`` is not read further (nothing to recover).
         """
+        if _ends_closed(Path(directory) / JOURNAL_NAME):
+            return None
         return SessionJournal.recover_with_report(directory)[0]

@@ -298,7 +298,9 @@ def save_session(session: Session, path: str | Path) -> Path:
     npz = io.BytesIO()
     np.savez(npz, **arrays)  # type: ignore[arg-type]  # numpy stubs type **kwds as allow_pickle
     with atomic_write(p, "wb", SessionError) as f:
-        with zipfile.ZipFile(f, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=6) as zf:
+        # Level 1: a 2 h stream (64 MB of arrays) deflates in 0.9 s instead of 2.0 s at level 6, to
+        # 15.7 MB instead of 15.5 — every autosave, and the one a stop waits for, writes it whole.
+        with zipfile.ZipFile(f, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
             zf.writestr(MANIFEST, manifest)
             zf.writestr(ARRAYS, npz.getvalue())
     return p
