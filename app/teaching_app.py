@@ -102,7 +102,7 @@ GRAB_LINKS = tuple(f"lwr_link_{k}" for k in range(1, 8))
 NOT_OWNER = "not-owner"  # the recording block of a tab that is not the one teaching
 OUTSIDE_BOXES = "outside-boxes"  # the recording block while the hand is in no training box
 CONTACT = "contact"  # the recording block while the arm touches (or nearly touches) an obstacle
-CONTACT_MARGIN_M = 0.005  # m: recording does not start with a link nearer than this to an obstacle
+CONTACT_MARGIN_M = 0.002  # m: recording does not start with a link nearer than this to an obstacle
 SHAPE_POSTURE = "shape-posture"  # the recording block after *Bring the hand* left the posture ✗
 BRING_SPEED = 0.2  # m/s: peak speed of *Bring the hand*'s target
 SETTLE_S = 3.0  # s (simulated): at most this long a let-go handle's spring holds where the pointer left it
@@ -302,10 +302,9 @@ class TeachingApp:
             return
         q = cell.state.q
         if ic.held or float(np.linalg.norm(cell.state.dq)) > 2 * ic.th.still_speed:
-            pair = rep.closest_pair or (rep.pairs[0] if rep.pairs else None)
-            what = (
-                "the arm touches an obstacle" if pair is None else f"{self._link_words(pair[0])} touches the {pair[1]}"
-            )
+            pair = rep.pairs[0] if rep.pairs else rep.closest_pair
+            how = "touches" if rep.in_collision else f"is {1000 * rep.min_distance:.0f} mm from"
+            what = "the arm is near an obstacle" if pair is None else f"{self._link_words(pair[0])} {how} the {pair[1]}"
             ic.block_recording(CONTACT, f"{what} — move it clear before letting go")
             return
         if self._touch_q is not None and float(np.max(np.abs(q - self._touch_q))) < 0.005:

@@ -108,7 +108,7 @@ class _Box:
 @pytest.mark.slow
 def test_recording_never_starts_nearly_touching_and_says_which_way_to_move(tmp_path):
     path = tmp_path / "lid.toml"
-    path.write_text(_scene_with_lid(0.003))  # 3 mm above the arm at its start
+    path.write_text(_scene_with_lid(0.0015))  # 1.5 mm above the arm at its start
     assert load_scene(path).obstacles[-1].name == "lid"
     a = TeachingApp(str(path), sessions_dir=tmp_path / "sessions").start()
     try:

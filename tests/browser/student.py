@@ -58,9 +58,11 @@ class Student:
     def hand_feedback(self) -> tuple[bool, bool]:
         """(hand inside the area's box, posture ✓) as the panel says it."""
         text = self.panel()
-        m = re.search(r"Hand: (in|\d+ cm outside) the (\w+) area · posture (✓|✗)", text)
+        m = re.search(
+            r"Hand: (in the \w+ area's box|[^\n]*?to get into the \w+ area's box)[^\n]*? · posture (✓|✗)", text
+        )
         assert m, f"no hand feedback in the panel: {text[:800]}"
-        return m.group(1) == "in", m.group(3) == "✓"
+        return m.group(1).startswith("in the "), m.group(2) == "✓"
 
     # -- moving the arm -------------------------------------------------------------------------
     def drag(self, handle: str, deltas, hold_s: float = 0.0, step_s: float = 0.0, until=None) -> None:
