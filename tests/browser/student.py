@@ -142,6 +142,10 @@ class Student:
     def colliding(self) -> bool:
         return "⚠ collision" in self.panel()
 
+    def near_contact(self) -> bool:
+        """The panel says recording waits because a link touches or nearly touches an obstacle."""
+        return bool(re.search(r"Not recording: [^\n]*(touches the|mm from the)", self.panel()))
+
     def teach_area(self, name: str, box_min, box_max, via=None, attempts: int = 5) -> AreaLog:
         """Teach ``name`` (its box as drawn): set the height outside the box, slide the hand in
         on the floor handle, let go (recording starts in the box), wiggle, finish."""
@@ -154,8 +158,8 @@ class Student:
         for attempt in range(attempts):
             self.drop_open(log)
             _, ok = self.hand_feedback()
-            if not ok or (self.colliding() and attempt < 2):
-                self.lift_elbow()
+            if not ok or (self.colliding() and attempt < 2) or self.near_contact():
+                self.lift_elbow()  # a link touches (or nearly): the panel says recording waits
                 self.drop_open(log)  # a pause in the box may have started recording: not here
             hand = np.asarray(self.server.status()["hand"], float)
             if abs(hand[2] - centre[2]) > 0.02 or self.server.status()["mode"] == "holding":
