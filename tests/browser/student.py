@@ -172,7 +172,7 @@ class Student:
             s = self.server.wait_for(lambda s: s["mode"] in ("impedance", "holding"), 20, "the arm to settle")
             _, ok = self.hand_feedback()
             dist = float(np.linalg.norm(np.asarray(s["hand"]) - centre))
-            near = dist < 0.035
+            near = dist < 0.02  # recording that starts off-centre leaves the box while wiggling: start again
             print(
                 f"student {name} attempt {attempt}: {s['mode']}, {dist * 100:.1f} cm from the centre, "
                 f"posture {'ok' if ok else 'not ok'}, {'colliding' if self.colliding() else 'clear'}",
