@@ -382,10 +382,7 @@ class TeachingApp:
                 raise AppError(cell.interaction.refusal("moving the hand") or "not possible now")
             hand = cell.handle_position("hand")
             guide = GuidedPull(hand, boxes[area].center, cell.t, speed=BRING_SPEED)
-            self._start_pull(client_id, {"hand": hand}, None)
-            assert self._pull is not None
-            self._pull.guide, self._pull.area = guide, area
-            self._pull.until = cell.t + guide.timeout
+            self._start_pull(client_id, {"hand": hand}, None, guide, area)
         return f"bringing the hand into the {area} box"
 
     def _check_open_samples(self, cell: WorkCell) -> None:
@@ -883,15 +880,25 @@ class TeachingApp:
             }
             self._start_pull(client_id, targets, None)
 
-    def _start_pull(self, client_id: int, targets: dict[str, np.ndarray], q_des: np.ndarray | None) -> None:
-        """Under the lock: pull the handles toward ``targets`` until PULL_S after now."""
+    def _start_pull(
+        self,
+        client_id: int,
+        targets: dict[str, np.ndarray],
+        q_des: np.ndarray | None,
+        guide: GuidedPull | None = None,
+        area: str | None = None,
+    ) -> None:
+        """Under the lock: pull the handles toward ``targets`` until PULL_S after now — or, for a
+        guided pull (moving the first target's handle), until the guide's timeout."""
         if self._dragging - {"pull"} and self._drag_owner == client_id:
             raise AppError("let go of the handle first")
         self._may_move(client_id)
         cell = self._live_cell()
         for n, x in targets.items():
             cell.set_handle(n, x)
-        self._pull = _Pull(client_id, q_des, {n: x.copy() for n, x in targets.items()}, cell.t + PULL_S)
+        until = cell.t + (PULL_S if guide is None else guide.timeout)
+        handle = next(iter(targets))
+        self._pull = _Pull(client_id, q_des, {n: x.copy() for n, x in targets.items()}, until, guide, area, handle)
         self._drag_owner = client_id
         self._dragging.add("pull")
 
@@ -935,14 +942,12 @@ class TeachingApp:
             self._dragging.discard(handle)
             if not self._dragging:
                 self._drag_owner = None
-            settle = not self._dragging and self._pull is None and cell.mode is Mode.GRAVITY_COMPENSATION
-            if target is not None and settle:
+            free = not self._dragging and self._pull is None and cell.mode is Mode.GRAVITY_COMPENSATION
+            if target is not None and free:
                 settle = GuidedPull(
                     target, target, cell.t, timeout=SETTLE_S, tolerance=SETTLE_TOLERANCE_M, min_duration=0.02
                 )
-                self._start_pull(client_id, {handle: target}, None)
-                assert self._pull is not None
-                self._pull.guide, self._pull.handle, self._pull.until = settle, handle, cell.t + SETTLE_S
+                self._start_pull(client_id, {handle: target}, None, settle)
 
     def client_left(self, client_id: int) -> None:
         with self._lock:
